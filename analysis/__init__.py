@@ -1,0 +1,1 @@
+"""Analyses of the model beyond simulation: trajectory optimization, recoverable sets."""

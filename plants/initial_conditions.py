@@ -1,0 +1,78 @@
+"""Initial conditions with a given COM_x: the families a study can name.
+
+The paper says which initial COM_x it stabilizes but not how a posture with a
+given COM_x is made; each family here is one documented answer.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from logbalance.plants import dynamics
+from logbalance.plants.body_params import BodyParams
+
+
+def rigid_lean(com_x: float, p: BodyParams) -> np.ndarray:
+    """The body leaning rigidly about the ankle until COM_x [m] has the given value.
+
+    Foot level (theta = 0), hip angle eta = beta - alpha at its equilibrium
+    value, zero velocity; the leg angle alpha solves
+    m_t (COM_x + l0) = -(m1 + m2) l1 sin(alpha) - m2 l2 sin(alpha + eta)
+    in closed form. Returns the plant state [theta, alpha, beta, rates].
+    """
+    eq = dynamics.equilibrium(p)
+    eta = eq.state[2] - eq.state[1]
+    a = (p.m1 + p.m2) * p.l1 + p.m2 * p.l2 * np.cos(eta)
+    b = p.m2 * p.l2 * np.sin(eta)
+    c = p.total_mass * (com_x + p.l0)
+    ratio = -c / np.hypot(a, b)
+    if abs(ratio) > 1:
+        raise ValueError(f"rigid_lean: COM_x = {com_x} m cannot be reached by leaning about the ankle")
+    alpha = float(np.arcsin(ratio) - np.arctan2(b, a))
+    return np.array([0.0, alpha, alpha + eta, 0.0, 0.0, 0.0])
+
+
+def foot_roll(com_x: float, p: BodyParams) -> np.ndarray:
+    """The equilibrium posture rolled on the log by the foot angle that gives COM_x [m].
+
+    Leg and torso angles at their equilibrium values, zero velocity; theta is
+    found by bisection on [-pi/6, pi/6] (COM_x moves monotonically with theta
+    there for the paper's body).
+    """
+    eq = dynamics.equilibrium(p)
+
+    def com_of(theta: float) -> float:
+        q = np.array([theta, eq.state[1], eq.state[2]])
+        return float(dynamics.com(q, np.zeros(3), p)[0])
+
+    lo, hi = -np.pi / 6, np.pi / 6
+    f_lo, f_hi = com_of(lo) - com_x, com_of(hi) - com_x
+    if f_lo * f_hi > 0:
+        raise ValueError(f"foot_roll: COM_x = {com_x} m is not reached with |theta| <= pi/6")
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        f_mid = com_of(mid) - com_x
+        if f_mid * f_lo > 0:
+            lo, f_lo = mid, f_mid
+        else:
+            hi = mid
+    return np.array([0.5 * (lo + hi), eq.state[1], eq.state[2], 0.0, 0.0, 0.0])
+
+
+#: The named families a study spec can select.
+FAMILIES: dict[str, Callable[[float, BodyParams], np.ndarray]] = {
+    "rigid_lean": rigid_lean,
+    "foot_roll": foot_roll,
+}
+
+
+def initial_state(family: str, com_x: float, p: BodyParams) -> np.ndarray:
+    """The state of the named family with the given COM_x [m]."""
+    try:
+        make = FAMILIES[family]
+    except KeyError:
+        known = ", ".join(sorted(FAMILIES))
+        raise ValueError(f"unknown initial-condition family {family!r}; choose one of {known}") from None
+    return make(com_x, p)

@@ -1,0 +1,433 @@
+"""Trajectories as MCAP logs with protobuf channels, readable by Foxglove and by ``read_mcap``.
+
+One log holds several scenarios. Every row of a trajectory DataFrame (the
+simulator's contract: ``TRAJECTORY_COLUMNS``) becomes one message on each
+scalar channel, all stamped with the row's time (log_time = publish_time =
+round(t * 1e9) ns) and with the row index as the message sequence number, so a
+reader aligns the channels by sequence even where two rows share a time:
+
+    topic                      schema (protobuf)     fields
+    /scenario_<id>/state       logbalance.State      t [s], theta, alpha, beta [rad], *_dot [rad/s]
+    /scenario_<id>/com         logbalance.Com        COM_x, COM_y [m], COM_x_dot, COM_y_dot [m/s]
+    /scenario_<id>/case        logbalance.Case       case (1, 2 or 3)
+    /scenario_<id>/torques     logbalance.Torques    tau1, tau2 [N m]
+    /scenario_<id>/theta_des   logbalance.ThetaDes   theta_des [rad]
+    /scenario_<id>/contact     logbalance.Contact    F_n, F_t [N], friction_demand [1], s_contact [m]
+    /scenario_<id>/hip_force   logbalance.HipForce   hip_force_x, hip_force_y [N], world frame
+    /scenario_<id>/scene       foxglove.SceneUpdate  the stick figure on the log, world frame "world"
+
+Field names are the DataFrame's column names, so Foxglove's plot panel reads
+``/scenario_3/com.COM_x``. The ``logbalance.*`` messages are built at run time
+from ``descriptor_pb2`` (no generated code to keep in step) and every message
+embeds its schema, so the log decodes without this module. ``State.t`` keeps
+the exact simulation time, which integer nanoseconds would round.
+
+The scene (see ``logbalance.reports.scene`` for the frames: the paper's plane
+is the world x-z plane, z up) has seven entities per update: the log
+(cylinder), the foot (line heel to toe), the leg and torso (lines) and the
+masses m0, m1, m2 (spheres). It is sampled every ``scene_period`` seconds, as
+a viewer needs no more than its frame rate.
+
+A metadata record "logbalance" holds the body parameters (JSON) and the
+scenario ids in their order, which ``read_mcap`` restores into
+``DataFrame.attrs``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import tempfile
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+import pandas as pd
+from foxglove_schemas_protobuf.Color_pb2 import Color
+from foxglove_schemas_protobuf.CylinderPrimitive_pb2 import CylinderPrimitive
+from foxglove_schemas_protobuf.LinePrimitive_pb2 import LinePrimitive
+from foxglove_schemas_protobuf.Point3_pb2 import Point3
+from foxglove_schemas_protobuf.Pose_pb2 import Pose
+from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
+from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
+from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from google.protobuf.timestamp_pb2 import Timestamp
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+from mcap_protobuf.writer import Writer
+
+from logbalance.plants.body_params import BodyParams
+from logbalance.plants.human_on_log import COM_NAMES, CONTACT_NAMES, STATE_NAMES
+from logbalance.reports import scene
+
+#: channel name -> (protobuf message name, the DataFrame columns it carries, in order).
+CHANNELS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "state": ("State", ("t", *STATE_NAMES)),
+    "com": ("Com", COM_NAMES),
+    "case": ("Case", ("case",)),
+    "torques": ("Torques", ("tau1", "tau2")),
+    "theta_des": ("ThetaDes", ("theta_des",)),
+    "contact": ("Contact", CONTACT_NAMES),
+    "hip_force": ("HipForce", ("hip_force_x", "hip_force_y")),
+}
+#: The trajectory contract: every column, in the simulator's order.
+TRAJECTORY_COLUMNS: tuple[str, ...] = (
+    "t",
+    *STATE_NAMES,
+    *COM_NAMES,
+    "tau1",
+    "tau2",
+    "case",
+    "theta_des",
+    *CONTACT_NAMES,
+    "hip_force_x",
+    "hip_force_y",
+)
+#: Columns stored as integers; all others are doubles.
+INTEGER_COLUMNS = frozenset({"case"})
+SCENE_CHANNEL = "scene"
+#: Entity ids of every SceneUpdate, in order.
+SCENE_ENTITIES = ("log", "foot", "leg", "torso", "m0", "m1", "m2")
+METADATA_NAME = "logbalance"
+PROTO_PACKAGE = "logbalance"
+_TOPIC = re.compile(r"^/scenario_(\d+)/(\w+)$")
+
+
+def _build_message_classes() -> dict[str, type]:
+    """The ``logbalance.*`` messages of ``CHANNELS``, from a descriptor built here."""
+    proto = descriptor_pb2.FileDescriptorProto(name="logbalance/trajectory.proto", package=PROTO_PACKAGE)
+    proto.syntax = "proto3"
+    for message_name, columns in CHANNELS.values():
+        message = proto.message_type.add(name=message_name)
+        for number, column in enumerate(columns, start=1):
+            field_type = (
+                descriptor_pb2.FieldDescriptorProto.TYPE_INT32
+                if column in INTEGER_COLUMNS
+                else descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE
+            )
+            message.field.add(
+                name=column,
+                number=number,
+                type=field_type,
+                label=descriptor_pb2.FieldDescriptorProto.LABEL_OPTIONAL,
+            )
+    # A private pool: the default one is process-wide and would refuse a second,
+    # different definition of the same file from another version of this module.
+    pool = descriptor_pool.DescriptorPool()
+    pool.Add(proto)
+    return {
+        channel: message_factory.GetMessageClass(pool.FindMessageTypeByName(f"{PROTO_PACKAGE}.{name}"))
+        for channel, (name, _) in CHANNELS.items()
+    }
+
+
+MESSAGE_CLASSES = _build_message_classes()
+
+
+@contextmanager
+def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; move it onto ``path`` only if the block succeeds.
+
+    A reader never sees a half-written file, and a failed write leaves the old
+    file in place. The result gets the old file's mode, or 0o644.
+    """
+    path = Path(path)
+    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.chmod(tmp, path.stat().st_mode & 0o777 if path.exists() else 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def topic(scenario: int, channel: str) -> str:
+    """The MCAP topic of one channel of one scenario, e.g. ``/scenario_3/com``."""
+    return f"/scenario_{scenario}/{channel}"
+
+
+def _scenario_ids(trajectories: Sequence[pd.DataFrame]) -> list[int]:
+    ids = []
+    for i, df in enumerate(trajectories):
+        sid = df.attrs.get("scenario", i)
+        if isinstance(sid, bool) or not isinstance(sid, (int, np.integer)) or sid < 0:
+            raise ValueError(f"trajectory {i}: attrs['scenario'] = {sid!r} must be an int >= 0")
+        ids.append(int(sid))
+    if len(set(ids)) != len(ids):
+        raise ValueError(f"scenario ids {ids} are not unique; a log holds each scenario once")
+    return ids
+
+
+def _check_trajectory(df: pd.DataFrame, sid: int, body: BodyParams) -> None:
+    missing = [c for c in TRAJECTORY_COLUMNS if c not in df.columns]
+    if missing:
+        raise ValueError(f"scenario {sid}: trajectory lacks the columns {missing}")
+    t = df["t"].to_numpy(float)
+    if t.size and (not np.all(np.isfinite(t)) or t[0] < 0 or np.any(np.diff(t) < 0)):
+        raise ValueError(f"scenario {sid}: column t must be finite, >= 0 and non-decreasing")
+    case = df["case"].to_numpy()
+    if not np.all(np.isfinite(case.astype(float))) or np.any(case != np.round(case)):
+        raise ValueError(f"scenario {sid}: column case must hold whole numbers (1, 2, 3)")
+    # The scene is drawn with ``body``; a trajectory simulated with another body
+    # would be shown with the wrong geometry.
+    attrs_body = df.attrs.get("body")
+    if attrs_body is not None and dict(attrs_body) != asdict(body):
+        raise ValueError(f"scenario {sid}: attrs['body'] differs from the body given to write_mcap")
+
+
+def _rgba(name: str) -> Color:
+    r, g, b, a = scene.COLORS[name]
+    return Color(r=r, g=g, b=b, a=a)
+
+
+def _point(xyz: np.ndarray) -> Point3:
+    return Point3(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2]))
+
+
+def _pose(xyz: Sequence[float] = (0.0, 0.0, 0.0), quaternion: Any = None) -> Pose:
+    w, x, y, z = (1.0, 0.0, 0.0, 0.0) if quaternion is None else quaternion
+    return Pose(
+        position=Vector3(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2])),
+        orientation=Quaternion(x=x, y=y, z=z, w=w),
+    )
+
+
+def _line(name: str, points: Sequence[np.ndarray], thickness: float) -> LinePrimitive:
+    return LinePrimitive(
+        type=LinePrimitive.LINE_STRIP,
+        pose=_pose(),
+        thickness=thickness,
+        scale_invariant=False,
+        points=[_point(p) for p in points],
+        color=_rgba(name),
+    )
+
+
+def scene_update(points: dict[str, np.ndarray], body: BodyParams, stamp_ns: int) -> SceneUpdate:
+    """One SceneUpdate of the stick figure; ``points`` as from ``scene.stick_figure`` for one q."""
+    stamp = Timestamp()
+    stamp.FromNanoseconds(stamp_ns)
+    q_log = scene.log_rotation().ToQuaternion()
+    log = CylinderPrimitive(
+        pose=_pose(quaternion=(q_log.w(), q_log.x(), q_log.y(), q_log.z())),
+        size=Vector3(x=2 * body.r, y=2 * body.r, z=scene.LOG_LENGTH),
+        # proto3 defaults these to 0, which Foxglove draws as a cone of no radius.
+        bottom_scale=1.0,
+        top_scale=1.0,
+        color=_rgba("log"),
+    )
+    primitives: dict[str, dict[str, list]] = {
+        "log": {"cylinders": [log]},
+        "foot": {"lines": [_line("foot", [points["heel"], points["toe"]], scene.FOOT_THICKNESS)]},
+        "leg": {"lines": [_line("leg", [points["ankle"], points["hip"]], 2 * scene.LEG_RADIUS)]},
+        "torso": {"lines": [_line("torso", [points["hip"], points["head"]], 2 * scene.TORSO_RADIUS)]},
+    }
+    for name, where, mass in (("m0", "ankle", body.m0), ("m1", "hip", body.m1), ("m2", "head", body.m2)):
+        d = 2 * scene.mass_radius(mass)
+        sphere = SpherePrimitive(pose=_pose(points[where]), size=Vector3(x=d, y=d, z=d), color=_rgba(name))
+        primitives[name] = {"spheres": [sphere]}
+    entities = [
+        SceneEntity(timestamp=stamp, frame_id="world", id=name, **primitives[name]) for name in SCENE_ENTITIES
+    ]
+    return SceneUpdate(entities=entities)
+
+
+def _scene_rows(t: np.ndarray, period: float) -> np.ndarray:
+    """Indices of the first row in each ``period``-long bin of t (every row if period <= 0)."""
+    if period <= 0 or t.size == 0:
+        return np.arange(t.size)
+    bins = np.floor((t - t[0]) / period + 1e-9)  # the 1e-9 keeps t = k * period in bin k
+    return np.flatnonzero(np.r_[True, np.diff(bins) > 0])
+
+
+class _Scenario(NamedTuple):
+    """One trajectory ready to write: its columns as Python lists, stamps [ns], scene points."""
+
+    sid: int
+    values: dict[str, list]
+    stamps: list[int]
+    scene: dict[int, dict[str, np.ndarray]]  # row -> stick-figure points [m]
+
+
+def _prepare(sid: int, df: pd.DataFrame, body: BodyParams, scene_period: float) -> _Scenario:
+    t = df["t"].to_numpy(float)
+    values = {
+        c: df[c].to_numpy(np.int64 if c in INTEGER_COLUMNS else float).tolist() for c in TRAJECTORY_COLUMNS
+    }
+    rows = _scene_rows(t, scene_period)
+    q = df[list(STATE_NAMES[:3])].to_numpy(float)[rows]
+    figure = scene.stick_figure(q, body)
+    points = {int(i): {name: xyz[k] for name, xyz in figure.items()} for k, i in enumerate(rows)}
+    return _Scenario(sid, values, np.round(t * 1e9).astype(np.int64).tolist(), points)
+
+
+def _rows_by_time(scenarios: Sequence[_Scenario]) -> Iterator[tuple[_Scenario, int]]:
+    """Every (scenario, row) in time order, ties in scenario order.
+
+    Written so, the log's chunks cover disjoint time ranges, which lets a
+    viewer such as Foxglove read it as a stream instead of seeking back and forth.
+    """
+    if not scenarios:
+        return
+    owner = np.concatenate([np.full(len(s.stamps), k) for k, s in enumerate(scenarios)])
+    row = np.concatenate([np.arange(len(s.stamps)) for s in scenarios])
+    order = np.argsort(np.concatenate([np.asarray(s.stamps, np.int64) for s in scenarios]), kind="stable")
+    for k, i in zip(owner[order].tolist(), row[order].tolist(), strict=True):
+        yield scenarios[k], i
+
+
+def _write_row(writer: Writer, s: _Scenario, i: int, body: BodyParams) -> None:
+    ns = s.stamps[i]
+    for channel, (_, columns) in CHANNELS.items():
+        message = MESSAGE_CLASSES[channel](**{c: s.values[c][i] for c in columns})
+        writer.write_message(topic(s.sid, channel), message, log_time=ns, publish_time=ns, sequence=i)
+    if i in s.scene:
+        update = scene_update(s.scene[i], body, ns)
+        writer.write_message(topic(s.sid, SCENE_CHANNEL), update, log_time=ns, publish_time=ns, sequence=i)
+
+
+def write_mcap(
+    path: str | os.PathLike,
+    trajectories: Sequence[pd.DataFrame],
+    body: BodyParams,
+    *,
+    scene_period: float = 0.02,
+) -> Path:
+    """Write trajectories of one body to an MCAP log, atomically.
+
+    Parameters
+    ----------
+    path : path-like
+        The log to write (conventionally ``*.mcap``); replaced only once complete.
+    trajectories : sequence of DataFrame
+        One per scenario, with every column of ``TRAJECTORY_COLUMNS`` (units in
+        the module docstring) and t >= 0 [s] non-decreasing. ``attrs["scenario"]``
+        (int >= 0) names the scenario; without it the list position is used.
+    body : BodyParams
+        The body all trajectories were simulated with; drawn in the scene and
+        stored in the log's metadata.
+    scene_period : float
+        Sampling period [s] of the ``scene`` channel; 0 draws every row.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    ids = _scenario_ids(trajectories)
+    for sid, df in zip(ids, trajectories, strict=True):
+        _check_trajectory(df, sid, body)
+    path = Path(path)
+    with atomic_output(path) as tmp, open(tmp, "wb") as stream:
+        writer = Writer(stream)
+        writer.add_metadata(
+            METADATA_NAME,
+            {"body": json.dumps(asdict(body)), "scenarios": json.dumps(ids), "format_version": "1"},
+        )
+        scenarios = [_prepare(sid, df, body, scene_period) for sid, df in zip(ids, trajectories, strict=True)]
+        for scenario, row in _rows_by_time(scenarios):
+            _write_row(writer, scenario, row, body)
+        writer.finish()
+    return path
+
+
+def read_mcap(path: str | os.PathLike) -> list[pd.DataFrame]:
+    """Rebuild the trajectories of a log written by ``write_mcap``, from the log alone.
+
+    Columns come from the decoded messages' own fields, rows from their
+    sequence numbers. The scene channel is not read back (it is derived).
+
+    Returns
+    -------
+    list of DataFrame
+        One per scenario, in the order written, columns in
+        ``TRAJECTORY_COLUMNS`` order, with ``attrs["scenario"]`` (int) and
+        ``attrs["body"]`` (dict of BodyParams fields).
+    """
+    fields: dict[int, dict[str, dict[int, Any]]] = {}
+    with open(path, "rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        meta = next((m.metadata for m in reader.iter_metadata() if m.name == METADATA_NAME), None)
+        if meta is None:
+            raise ValueError(f"{path}: no '{METADATA_NAME}' metadata record; not written by write_mcap")
+        for _, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+            match = _TOPIC.match(channel.topic)
+            if match is None or match.group(2) == SCENE_CHANNEL:
+                continue
+            columns = fields.setdefault(int(match.group(1)), {})
+            for field in decoded.DESCRIPTOR.fields:
+                columns.setdefault(field.name, {})[message.sequence] = getattr(decoded, field.name)
+    body = json.loads(meta["body"])
+    frames = []
+    for sid in json.loads(meta["scenarios"]):
+        columns = fields.get(sid, {})
+        lengths = {name: len(rows) for name, rows in columns.items()}
+        if len(set(lengths.values())) > 1:
+            raise ValueError(f"{path}: scenario {sid} has channels of unequal length {lengths}")
+        data = {
+            name: [rows[i] for i in sorted(rows)]
+            for name, rows in sorted(columns.items(), key=lambda kv: _column_order(kv[0]))
+        }
+        # A scenario of no rows has no messages to name its columns: use the contract's.
+        df = pd.DataFrame(data) if data else pd.DataFrame({c: [] for c in TRAJECTORY_COLUMNS})
+        for name in INTEGER_COLUMNS & set(df.columns):
+            df[name] = df[name].astype(np.int64)
+        df.attrs["scenario"] = sid
+        df.attrs["body"] = dict(body)
+        frames.append(df)
+    return frames
+
+
+def _column_order(name: str) -> tuple[int, str]:
+    return (
+        (TRAJECTORY_COLUMNS.index(name), "")
+        if name in TRAJECTORY_COLUMNS
+        else (len(TRAJECTORY_COLUMNS), name)
+    )
+
+
+def replay(path: str | os.PathLike, out_png: str | os.PathLike, scenario: int | None = None) -> Path:
+    """Re-plot one scenario of a log from the log alone (the Figure 4 layout).
+
+    Parameters
+    ----------
+    path : path-like
+        A log written by ``write_mcap``.
+    out_png : path-like
+        The PNG to write; an SVG is written beside it.
+    scenario : int, optional
+        The scenario id to plot; the log's first scenario if omitted.
+
+    Returns
+    -------
+    Path
+        The PNG written.
+    """
+    # Imported here: trajectory_figure uses atomic_output from this module, and
+    # writing a log should not pay for importing matplotlib.
+    from logbalance.reports.trajectory_figure import plot_trajectory
+
+    trajectories = read_mcap(path)
+    if not trajectories:
+        raise ValueError(f"{path}: the log holds no scenario")
+    if scenario is None:
+        df = trajectories[0]
+    else:
+        by_id = {df.attrs["scenario"]: df for df in trajectories}
+        if scenario not in by_id:
+            raise ValueError(f"{path}: no scenario {scenario}; the log holds {sorted(by_id)}")
+        df = by_id[scenario]
+    png, _ = plot_trajectory(df, out_png)
+    return png
