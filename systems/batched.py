@@ -1,0 +1,72 @@
+"""A base for controller layers that act on N stacked instances at once.
+
+Every port carries the per-instance vectors stacked N times. A layer names its
+ports and their per-instance widths, and writes its law once as a function of
+(N, width) arrays; this base does the reshaping. Outputs of a direct layer
+depend only on its inputs (prerequisites_of_calc), so Drake caches them
+between the controller's samples instead of recomputing them at every
+integrator stage.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, InputPort, LeafSystem
+
+from logbalance.plants.human_on_log import check_batch_size
+
+
+class BatchedSystem(LeafSystem):
+    """LeafSystem whose ports are per-instance vectors stacked N times."""
+
+    def __init__(self, batch_size: int = 1):
+        super().__init__()
+        self.batch_size = check_batch_size(batch_size)
+        self._inputs: dict[str, tuple[InputPort, int]] = {}
+
+    def declare_input(self, name: str, width: int) -> InputPort:
+        port = self.DeclareVectorInputPort(name, width * self.batch_size)
+        self._inputs[name] = (port, width)
+        return port
+
+    def read(self, context: Context, name: str) -> np.ndarray:
+        """The named input as an (N, width) array."""
+        port, width = self._inputs[name]
+        return port.Eval(context).reshape(self.batch_size, width)
+
+    def declare_direct_output(
+        self, name: str, width: int, law: Callable[[Context], np.ndarray], depends_on: tuple[str, ...]
+    ) -> None:
+        """An output computed by law(context) -> (N, width), cached on the named inputs only."""
+
+        def calc(context: Context, output: BasicVector) -> None:
+            output.SetFromVector(np.asarray(law(context), dtype=float).reshape(-1))
+
+        tickets = {self._inputs[n][0].ticket() for n in depends_on}
+        self.DeclareVectorOutputPort(name, width * self.batch_size, calc, prerequisites_of_calc=tickets)
+
+    def declare_state_output(self, name: str, width: int, state_index: int) -> None:
+        """An output that is the discrete state group itself (so it changes only at samples)."""
+        self.DeclareStateOutputPort(name, state_index)
+
+
+def apply_gain(gain: np.ndarray, columns: np.ndarray) -> np.ndarray:
+    """(N, m) = columns (N, n) times gain (m, n) transposed, summed in a fixed order.
+
+    Not ``columns @ gain.T``: BLAS picks kernels by N, so a matrix product can
+    differ in its last bit between a batch and a single instance, and scenario
+    i must come out the same in any batch.
+    """
+    gain = np.asarray(gain, dtype=float)
+    out = np.zeros((columns.shape[0], gain.shape[0]))
+    for i in range(gain.shape[0]):
+        for j in range(gain.shape[1]):
+            out[:, i] += gain[i, j] * columns[:, j]
+    return out
+
+
+def interleave(*columns: np.ndarray) -> np.ndarray:
+    """Stack (N,) or (N, k) arrays side by side into (N, sum k)."""
+    return np.column_stack(columns)

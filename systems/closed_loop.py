@@ -1,0 +1,76 @@
+"""The closed loop: plant, switched controller, hip kicks and fall monitor in one Diagram.
+
+    hip_kicks --hip_force--> plant --state--> controller --tau--> plant
+                                  \\--state, com, contact--> monitor --frozen--> plant
+
+Exported outputs: the plant's ``state``, ``com``, ``contact``, ``positions``;
+the controller's ``tau``, ``case``, ``theta_des``; the kicks' ``hip_force``.
+Builders return, they do not run: simulation is logbalance.systems.simulation.
+"""
+
+from __future__ import annotations
+
+from pydrake.systems.framework import Diagram, DiagramBuilder
+
+from logbalance.plants.body_params import BodyParams
+from logbalance.plants.human_on_log import HumanOnLog, check_batch_size
+from logbalance.systems.controller_params import ControllerParams
+from logbalance.systems.design_models import LqrGains
+from logbalance.systems.disturbances import HipForceSchedule
+from logbalance.systems.fall_monitor import FallCriteria, FallMonitor
+from logbalance.systems.switched_controller import build_switched_controller
+
+
+def build_closed_loop(
+    *,
+    body: BodyParams = BodyParams(),
+    controller: ControllerParams = ControllerParams(),
+    batch_size: int = 1,
+    max_kicks: int = 3,
+    criteria: FallCriteria = FallCriteria(),
+    window_start: float = 0.0,
+    window_mid: float | None = None,
+    gains: LqrGains | None = None,
+    controller_diagram: Diagram | None = None,
+) -> Diagram:
+    """Plant, controller, kicks and monitor for N = batch_size instances.
+
+    Parameters
+    ----------
+    max_kicks : int
+        Kicks per scenario the schedule can hold (set per context).
+    window_start, window_mid : float
+        Start [s] of the final window whose extremes the monitor records, and
+        of its later half (default: window_start).
+    controller_diagram : Diagram, optional
+        Any controller with an input ``state`` and outputs ``tau``, ``case``,
+        ``theta_des`` for the same batch size (e.g. the flat-ground baseline);
+        default: the switched controller of ``controller``.
+    """
+    n = check_batch_size(batch_size)
+    b = DiagramBuilder()
+    plant = b.AddNamedSystem("plant", HumanOnLog(body, n))
+    ctrl = controller_diagram or build_switched_controller(
+        body=body, params=controller, batch_size=n, gains=gains
+    )
+    b.AddNamedSystem("controller", ctrl)
+    kicks = b.AddNamedSystem("hip_kicks", HipForceSchedule(max_kicks, controller.control_period, n))
+    monitor = b.AddNamedSystem(
+        "monitor", FallMonitor(body, criteria, controller.control_period, window_start, window_mid, n)
+    )
+    b.Connect(plant.GetOutputPort("state"), ctrl.GetInputPort("state"))
+    b.Connect(ctrl.GetOutputPort("tau"), plant.get_tau_input_port())
+    b.Connect(kicks.GetOutputPort("hip_force"), plant.get_hip_force_input_port())
+    b.Connect(monitor.GetOutputPort("frozen"), plant.get_frozen_input_port())
+    for name in ("state", "contact", "com"):
+        b.Connect(plant.GetOutputPort(name), monitor.GetInputPort(name))
+    for name in ("tau", "case", "theta_des"):
+        b.Connect(ctrl.GetOutputPort(name), monitor.GetInputPort(name))
+    for name in ("state", "com", "contact", "positions"):
+        b.ExportOutput(plant.GetOutputPort(name), name)
+    for name in ("tau", "case", "theta_des"):
+        b.ExportOutput(ctrl.GetOutputPort(name), name)
+    b.ExportOutput(kicks.GetOutputPort("hip_force"), "hip_force")
+    diagram = b.Build()
+    diagram.set_name("closed_loop")
+    return diagram

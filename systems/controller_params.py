@@ -1,0 +1,248 @@
+"""Every gain, weight, threshold and constant of the switched controller, in one place.
+
+The paper publishes the structure of its controller but not its numbers: only
+the ratios of its LQR weights (Case 1 state/input ~ 100, Case 2 ~ 1e8, Case 3
+~ 10-100) and the form of each law. The defaults below are this project's
+choices, made with the study harness (see docs/controller.md for how), and
+every one can be set from a study spec.
+
+Units: lengths m, angles rad, torques N m, times s. LQR weights are in the
+units of their states and inputs squared (e.g. Case 1's COM_x weight is per
+m^2, its x_contact weight per m^2).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+from logbalance.plants.human_limits import TorqueLimits
+
+DESIGN_MODELS = ("paper", "linearized")
+
+
+def _check_positive(obj: object, *names: str, allow_zero: bool = False) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ValueError(f"{type(obj).__name__}.{name} = {value!r}: must be a finite number")
+        if value < 0 or (value == 0 and not allow_zero):
+            bound = ">= 0" if allow_zero else "> 0"
+            raise ValueError(f"{type(obj).__name__}.{name} = {value!r}: must be {bound}")
+
+
+@dataclass(frozen=True)
+class Case1Params:
+    """Case 1: a stiff hip PD and an LQR on the single inverted pendulum.
+
+    Attributes
+    ----------
+    q_com, q_com_dot : float
+        LQR weights on COM_x [1/m^2] and COM_x_dot [s^2/m^2].
+    r_contact : float
+        LQR weight on the input x_contact [1/m^2]. The paper: state weights
+        "on the order of 100 times" this one.
+    hip_kp : float
+        Hip PD stiffness on eta - eta0 [N m/rad], eta = beta - alpha.
+    hip_kd : float
+        Hip PD damping on eta_dot [N m s/rad].
+    """
+
+    q_com: float = 10.0
+    q_com_dot: float = 1.0
+    r_contact: float = 1.0
+    hip_kp: float = 1500.0
+    hip_kd: float = 150.0
+
+    def __post_init__(self) -> None:
+        _check_positive(self, "q_com", "r_contact", "hip_kp")
+        _check_positive(self, "q_com_dot", "hip_kd", allow_zero=True)
+
+
+@dataclass(frozen=True)
+class Case2Params:
+    """Case 2: an aggressive hip LQR on COM_x'' = C1 tau2, and Eq. (ankle_nl) at the ankle.
+
+    Attributes
+    ----------
+    q_com, q_com_dot : float
+        LQR weights on COM_x [1/m^2] and COM_x_dot [s^2/m^2].
+    r_tau2 : float
+        LQR weight on tau2 [1/(N m)^2]. The paper: state weights ~1e8 times it.
+    c2 : float
+        The constant C2 of Eq. (ankle_nl) [rad], >= 0: an extra foot tilt that
+        moves the contact beyond the desired COM.
+    preview : float
+        How far ahead [s] the LQR's closed-loop model is run to give COM_x_des
+        (the paper's "closed-loop optimal state"), >= 0; 0 uses the present COM_x.
+    """
+
+    q_com: float = 1e8
+    q_com_dot: float = 1e6
+    r_tau2: float = 1.0
+    c2: float = 0.05
+    preview: float = 0.05
+
+    def __post_init__(self) -> None:
+        _check_positive(self, "q_com", "r_tau2")
+        _check_positive(self, "q_com_dot", "c2", "preview", allow_zero=True)
+
+
+@dataclass(frozen=True)
+class Case3Params:
+    """Case 3: an LQR on (beta_tilde, COM_x) with inputs (tau2, x_contact).
+
+    Attributes
+    ----------
+    q_beta, q_beta_dot : float
+        Weights on beta_tilde [1/rad^2] and its rate [s^2/rad^2].
+    q_com, q_com_dot : float
+        Weights on COM_x [1/m^2] and its rate [s^2/m^2].
+    r_tau2 : float
+        Weight on tau2 [1/(N m)^2].
+    r_contact : float
+        Weight on x_contact [1/m^2]. The paper: state weights 10-100 times the inputs'.
+    """
+
+    q_beta: float = 100.0
+    q_beta_dot: float = 10.0
+    q_com: float = 100.0
+    q_com_dot: float = 10.0
+    r_tau2: float = 1e-3
+    r_contact: float = 1.0
+
+    def __post_init__(self) -> None:
+        _check_positive(self, "q_beta", "q_com", "r_tau2", "r_contact")
+        _check_positive(self, "q_beta_dot", "q_com_dot", allow_zero=True)
+
+
+@dataclass(frozen=True)
+class AnklePIDParams:
+    """The lower-layer PID that tracks theta_des with the ankle torque.
+
+    tau1 = tau1_eq - (kp e + ki integral(e) + kd e_dot), e = theta_des - theta
+    (tau1 turns the foot clockwise, so a foot below its target needs less of it).
+
+    Attributes
+    ----------
+    kp : float  [N m/rad]
+    ki : float  [N m/(rad s)]
+    kd : float  [N m s/rad]
+    integral_limit : float
+        Bound on |integral(e)| [rad s], the anti-windup of last resort.
+
+    contact_floor : float or None
+        Least ankle torque [N m] the PID commands, >= 0, or None for none. The
+        massless foot's moment balance is tau1 = (l0 - r theta) F_n, so an
+        ankle torque below zero would need the log to pull on the foot: the
+        floor keeps the contact unilateral. None reproduces the paper's
+        unconstrained law (and its runs then lift off).
+    """
+
+    kp: float = 50.0
+    ki: float = 30.0
+    kd: float = 10.0
+    integral_limit: float = 0.5
+    contact_floor: float | None = 5.0
+
+    def __post_init__(self) -> None:
+        _check_positive(self, "kp", "integral_limit")
+        _check_positive(self, "ki", "kd", allow_zero=True)
+        if self.contact_floor is not None:
+            _check_positive(self, "contact_floor", allow_zero=True)
+
+
+@dataclass(frozen=True)
+class SupervisorParams:
+    """Switching thresholds of the case supervisor, with hysteresis.
+
+    Transition table (checked in this order at every sample; |.| of COM_x and
+    beta_tilde = beta - beta0):
+
+        from  to  when
+        1     2   |COM_x| > com_enter_case2
+        1     3   |beta_tilde| > beta_enter_case3
+        2     1   |COM_x| < com_exit_case2 and |beta_tilde| < beta_exit_case3
+        2     3   |COM_x| < com_exit_case2 (torso still off)
+        3     2   |COM_x| > com_enter_case2
+        3     1   |beta_tilde| < beta_exit_case3
+
+    Attributes
+    ----------
+    com_enter_case2, com_exit_case2 : float  [m], exit < enter
+    beta_enter_case3, beta_exit_case3 : float  [rad], exit < enter
+    """
+
+    com_enter_case2: float = 0.02
+    com_exit_case2: float = 0.01
+    beta_enter_case3: float = 0.15
+    beta_exit_case3: float = 0.05
+
+    def __post_init__(self) -> None:
+        _check_positive(self, "com_enter_case2", "com_exit_case2", "beta_enter_case3", "beta_exit_case3")
+        if self.com_exit_case2 >= self.com_enter_case2:
+            raise ValueError(
+                f"SupervisorParams.com_exit_case2 = {self.com_exit_case2}: must be below "
+                f"com_enter_case2 = {self.com_enter_case2} (hysteresis)"
+            )
+        if self.beta_exit_case3 >= self.beta_enter_case3:
+            raise ValueError(
+                f"SupervisorParams.beta_exit_case3 = {self.beta_exit_case3}: must be below "
+                f"beta_enter_case3 = {self.beta_enter_case3} (hysteresis)"
+            )
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """The switched multi-layer torque controller.
+
+    Attributes
+    ----------
+    control_period : float
+        Sample period of every layer [s], > 0. Default 1 ms (1 kHz).
+    design_model : str
+        Where the LQR design models come from: "paper" (the reduced models
+        with the paper's constants C1, C3, C4 and L) or "linearized" (the same
+        structure with constants from Drake's Linearize of the plant).
+    theta_des_limit : float
+        Bound on |theta_des| [rad], in (0, pi/2). The paper clips to pi/6 in
+        Case 2; the same bound on the foot is physical in every case.
+    literal_asin_sign : bool
+        Use the text's theta_des = +asin(x_contact_des / r) in Cases 1 and 3
+        (it pushes the contact the wrong way; see NOTES.md). Default False.
+    torque_limits : TorqueLimits or None
+        Saturate the commanded torques (with anti-windup on the ankle PID).
+        None (default) keeps the paper's unlimited actuators.
+    """
+
+    control_period: float = 1e-3
+    design_model: str = "paper"
+    theta_des_limit: float = math.pi / 6
+    literal_asin_sign: bool = False
+    case1: Case1Params = field(default_factory=Case1Params)
+    case2: Case2Params = field(default_factory=Case2Params)
+    case3: Case3Params = field(default_factory=Case3Params)
+    ankle: AnklePIDParams = field(default_factory=AnklePIDParams)
+    supervisor: SupervisorParams = field(default_factory=SupervisorParams)
+    torque_limits: TorqueLimits | None = None
+
+    def __post_init__(self) -> None:
+        _check_positive(self, "control_period")
+        if self.design_model not in DESIGN_MODELS:
+            known = ", ".join(DESIGN_MODELS)
+            raise ValueError(f"ControllerParams.design_model = {self.design_model!r}: must be one of {known}")
+        if not 0 < self.theta_des_limit < math.pi / 2:
+            raise ValueError(
+                f"ControllerParams.theta_des_limit = {self.theta_des_limit!r}: must lie in (0, pi/2)"
+            )
+        for f in fields(self):
+            if f.name in ("case1", "case2", "case3", "ankle", "supervisor"):
+                expected = {
+                    "case1": Case1Params,
+                    "case2": Case2Params,
+                    "case3": Case3Params,
+                    "ankle": AnklePIDParams,
+                    "supervisor": SupervisorParams,
+                }[f.name]
+                if not isinstance(getattr(self, f.name), expected):
+                    raise TypeError(f"ControllerParams.{f.name} must be a {expected.__name__}")

@@ -1,0 +1,166 @@
+"""The linear models the upper-layer LQR planners are designed on, and their gains.
+
+Two sources for the same three model structures:
+
+- "paper": the reduced models of the paper, with its constants.
+  Case 1 and 3's pendulum length L is the COM's height above the contact at
+  the equilibrium. Case 2's C1 = d2COM_x/dt2 per tau2 follows from the
+  paper's Eqs. (case2_1, case2_2):
+  alpha''/tau2 = -(l1 + l2) / (l1^2 l2 m1), beta''/alpha'' =
+  -l1 (l1 m1 + l1 m2 + l2 m2) / (l2 m2 (l1 + l2)), and
+  COM_x = -(alpha l1 (m1 + m2) + beta l2 m2) / m_total; C3 = beta''/tau2 and
+  C4 = C1 (NOTES.md: C1 = 0.01786 (m/s^2)/(N m) for the paper's body).
+- "linearized": the same structures with their constants read off Drake's
+  Linearize of the full plant at the equilibrium, with tau1 held at its
+  equilibrium value: C1 = C4 = d(COM_x'')/d tau2, C3 = d(beta'')/d tau2, and
+  g/L from d(COM_x'')/d(COM_x) along a rigid lean.
+
+Gains come from pydrake.systems.controllers.LinearQuadraticRegulator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.controllers import LinearQuadraticRegulator
+from pydrake.systems.primitives import Linearize
+
+from logbalance.plants import dynamics
+from logbalance.plants.body_params import BodyParams
+from logbalance.plants.human_on_log import HumanOnLog
+from logbalance.systems.controller_params import ControllerParams
+
+
+@dataclass(frozen=True)
+class ReducedConstants:
+    """Constants of the reduced models.
+
+    Attributes
+    ----------
+    g_over_L : float
+        g / L of the inverted pendulum COM_x'' = (g/L)(COM_x - x_contact) [1/s^2].
+    C1 : float
+        COM_x'' per tau2 in Case 2 [(m/s^2)/(N m)]; also C4 of Case 3.
+    C3 : float
+        beta'' per tau2 in Case 3 [(rad/s^2)/(N m)].
+    source : str
+        "paper" or "linearized".
+    """
+
+    g_over_L: float
+    C1: float
+    C3: float
+    source: str
+
+    @property
+    def C4(self) -> float:
+        return self.C1
+
+
+def paper_constants(p: BodyParams) -> ReducedConstants:
+    """The reduced models' constants from the paper's own equations."""
+    eq = dynamics.equilibrium(p)
+    com_y = float(dynamics.com(eq.q, np.zeros(3), p)[1])
+    height = com_y - p.r  # COM above the contact point at the top of the log
+    alpha_per_tau2 = -(p.l1 + p.l2) / (p.l1**2 * p.l2 * p.m1)
+    beta_per_alpha = -p.l1 * (p.l1 * p.m1 + p.l1 * p.m2 + p.l2 * p.m2) / (p.l2 * p.m2 * (p.l1 + p.l2))
+    beta_per_tau2 = beta_per_alpha * alpha_per_tau2
+    c1 = -(p.l1 * (p.m1 + p.m2) * alpha_per_tau2 + p.l2 * p.m2 * beta_per_tau2) / p.total_mass
+    return ReducedConstants(g_over_L=p.g / height, C1=c1, C3=beta_per_tau2, source="paper")
+
+
+def linearized_constants(p: BodyParams) -> ReducedConstants:
+    """The reduced models' constants from Drake's Linearize of the full plant."""
+    plant = HumanOnLog(p)
+    eq = dynamics.equilibrium(p)
+    context = plant.CreateDefaultContext()
+    context.SetContinuousState(eq.state)
+    plant.get_tau_input_port().FixValue(context, eq.tau)
+    lin = Linearize(
+        plant,
+        context,
+        input_port_index=plant.get_tau_input_port().get_index(),
+        output_port_index=plant.GetOutputPort("com").get_index(),
+    )
+    a, b, c = lin.A(), lin.B(), lin.C()
+    com_x_ddot = c[2] @ a  # d(COM_x'')/dx: COM_x_dot = c[2] x, so COM_x'' = c[2] (A x + B u)
+    c1 = float(c[2] @ b[:, 1])
+    c3 = float(b[5, 1])
+    # A rigid lean about the ankle (theta fixed, eta fixed) moves COM_x by c[0] @ dq.
+    lean = np.array([0.0, 1.0, 1.0, 0.0, 0.0, 0.0])
+    g_over_l = float((com_x_ddot @ lean) / (c[0] @ lean))
+    return ReducedConstants(g_over_L=g_over_l, C1=c1, C3=c3, source="linearized")
+
+
+def design_constants(p: BodyParams, controller: ControllerParams) -> ReducedConstants:
+    """The constants of the design model the controller names."""
+    if controller.design_model == "paper":
+        return paper_constants(p)
+    return linearized_constants(p)
+
+
+@dataclass(frozen=True)
+class LqrGains:
+    """Upper-layer gains; each law is u = -K x on its model's state.
+
+    Attributes
+    ----------
+    case1 : (1, 2) array
+        x_contact_des = -K [COM_x, COM_x_dot].
+    case2 : (1, 2) array
+        tau2 - tau2_eq = -K [COM_x, COM_x_dot].
+    case2_closed_loop : (2, 2) array
+        A - B K of Case 2's model, run forward to give COM_x_des.
+    case3 : (2, 4) array
+        [tau2 - tau2_eq, x_contact_des] = -K [beta_tilde, beta_tilde_dot, COM_x, COM_x_dot].
+    constants : ReducedConstants
+    """
+
+    case1: np.ndarray
+    case2: np.ndarray
+    case2_closed_loop: np.ndarray
+    case3: np.ndarray
+    constants: ReducedConstants
+
+
+def case1_model(k: ReducedConstants) -> tuple[np.ndarray, np.ndarray]:
+    """COM_x'' = (g/L)(COM_x - x_contact): state [COM_x, COM_x_dot], input x_contact."""
+    a = np.array([[0.0, 1.0], [k.g_over_L, 0.0]])
+    b = np.array([[0.0], [-k.g_over_L]])
+    return a, b
+
+
+def case2_model(k: ReducedConstants) -> tuple[np.ndarray, np.ndarray]:
+    """COM_x'' = C1 tau2: state [COM_x, COM_x_dot], input tau2."""
+    return np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [k.C1]])
+
+
+def case3_model(k: ReducedConstants) -> tuple[np.ndarray, np.ndarray]:
+    """beta_tilde'' = C3 tau2; COM_x'' = (g/L)(COM_x - x_contact) + C4 tau2."""
+    a = np.zeros((4, 4))
+    a[0, 1] = a[2, 3] = 1.0
+    a[3, 2] = k.g_over_L
+    b = np.zeros((4, 2))
+    b[1, 0] = k.C3
+    b[3, 0] = k.C4
+    b[3, 1] = -k.g_over_L
+    return a, b
+
+
+def lqr_gains(p: BodyParams, controller: ControllerParams) -> LqrGains:
+    """All upper-layer LQR gains for a body and controller configuration."""
+    k = design_constants(p, controller)
+    c1, c2, c3 = controller.case1, controller.case2, controller.case3
+    a1, b1 = case1_model(k)
+    k1, _ = LinearQuadraticRegulator(a1, b1, np.diag([c1.q_com, c1.q_com_dot]), np.array([[c1.r_contact]]))
+    a2, b2 = case2_model(k)
+    k2, _ = LinearQuadraticRegulator(a2, b2, np.diag([c2.q_com, c2.q_com_dot]), np.array([[c2.r_tau2]]))
+    a3, b3 = case3_model(k)
+    k3, _ = LinearQuadraticRegulator(
+        a3,
+        b3,
+        np.diag([c3.q_beta, c3.q_beta_dot, c3.q_com, c3.q_com_dot]),
+        np.diag([c3.r_tau2, c3.r_contact]),
+    )
+    return LqrGains(case1=k1, case2=k2, case2_closed_loop=a2 - b2 @ k2, case3=k3, constants=k)

@@ -1,0 +1,221 @@
+"""Falls, and the per-scenario metrics of a run, accumulated at every control sample.
+
+Fallen, physically (checked in this order; the first that holds is the reason):
+
+    lift_off          F_n <= 0: the log no longer pushes on the foot
+    contact_off_foot  the contact point is behind the heel or past the toe
+    ankle_dorsiflexion, ankle_plantarflexion, hip_extension, hip_flexion
+                      a joint leaves its anatomical range (JointRanges)
+    diverged          a non-finite state, a joint rate above max_rate, or the
+                      contact within singular_margin of the ankle (Eq. (1) is
+                      singular at l0 = r theta)
+
+A fallen instance is latched and its ``frozen`` output goes to 1, so the plant
+stops it and it neither slows nor breaks the rest of its batch. The metrics
+are raw quantities (peaks, times, the final window's extremes) so that a
+report can apply any stabilization criterion afterwards.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from logbalance.plants.body_params import BodyParams
+from logbalance.plants.human_limits import JointRanges
+from logbalance.systems.batched import BatchedSystem
+
+FALL_REASONS = (
+    "",
+    "lift_off",
+    "contact_off_foot",
+    "ankle_dorsiflexion",
+    "ankle_plantarflexion",
+    "hip_extension",
+    "hip_flexion",
+    "diverged",
+)
+
+#: Per-instance layout of the monitor's discrete state.
+METRICS = (
+    "fallen",
+    "fall_reason",
+    "fall_time",
+    "time_case1",
+    "time_case2",
+    "time_case3",
+    "switches",
+    "prev_case",
+    "case2_episode",
+    "case2_longest",
+    "last_entry_case1",
+    "last_exit_case1",
+    "peak_tau1",
+    "peak_tau2",
+    "peak_friction_demand",
+    "time_friction_exceeded",
+    "min_F_n",
+    "theta_min",
+    "theta_max",
+    "tracking_sq",
+    "window_max_com_x",
+    "window_max_beta_tilde",
+    "early_max_com_x",
+    "late_max_com_x",
+    "samples",
+)
+M = {name: i for i, name in enumerate(METRICS)}
+
+
+@dataclass(frozen=True)
+class FallCriteria:
+    """Thresholds of the fall test.
+
+    Attributes
+    ----------
+    joint_ranges : JointRanges or None
+        Anatomical ankle and hip ranges (its foot-tilt bound is the
+        controller's, not a fall, and is not used here). None checks no
+        joint range, as the paper's model has none.
+    max_rate : float
+        Joint rate [rad/s] above which a run counts as diverged.
+    singular_margin : float
+        Distance [m] of the contact from the ankle below which a run counts as
+        diverged.
+    """
+
+    joint_ranges: JointRanges | None = field(default_factory=JointRanges)
+    max_rate: float = 50.0
+    singular_margin: float = 0.01
+
+
+def _initial_metrics(n: int) -> np.ndarray:
+    m = np.zeros((n, len(METRICS)))
+    m[:, M["prev_case"]] = 1.0
+    m[:, M["fall_time"]] = np.nan
+    m[:, M["last_entry_case1"]] = np.nan
+    m[:, M["last_exit_case1"]] = np.nan
+    m[:, M["min_F_n"]] = np.inf
+    m[:, M["theta_min"]] = np.inf
+    m[:, M["theta_max"]] = -np.inf
+    return m
+
+
+def fall_reason(x: np.ndarray, contact: np.ndarray, body: BodyParams, criteria: FallCriteria) -> np.ndarray:
+    """Code into FALL_REASONS per instance (0: standing) from (N, 6) states and (N, 4) contacts."""
+    if criteria.joint_ranges is None:
+        joints = np.zeros((len(x), 4), dtype=bool)
+    else:
+        a, ub = criteria.joint_ranges.linear_bounds()
+        # Rows 2-5: dorsiflexion, plantarflexion, hip extension, hip flexion (rows 0-1, the foot
+        # tilt, bound the controller's target, not the body).
+        joints = x[:, :3] @ a[2:].T > ub[2:]
+    f_n, s = contact[:, 0], contact[:, 3]
+    finite = np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(contact), axis=1)
+    rate = np.max(np.abs(x[:, 3:]), axis=1)
+    diverged = ~finite | (rate > criteria.max_rate) | (np.abs(s) < criteria.singular_margin)
+    tests = [f_n <= 0, (s < -body.heel) | (s > body.toe), *joints.T, diverged]
+    reason = np.zeros(len(x))
+    for code in range(len(tests), 0, -1):  # the first test that holds names the fall
+        reason[tests[code - 1]] = code
+    return reason
+
+
+class FallMonitor(BatchedSystem):
+    """Inputs ``state``, ``contact``, ``com``, ``tau``, ``case``, ``theta_des``; output ``frozen``.
+
+    Discrete state: METRICS per instance, read by metrics(context) after a run.
+    ``window_start`` [s] is when the final window (for the end-of-run
+    extremes) begins and ``window_mid`` [s] where its later half does: the
+    maxima of |COM_x| over the two halves show whether a run converges or
+    circles in a limit cycle.
+    """
+
+    def __init__(
+        self,
+        body: BodyParams,
+        criteria: FallCriteria,
+        period: float,
+        window_start: float,
+        window_mid: float | None = None,
+        batch_size: int = 1,
+    ):
+        super().__init__(batch_size)
+        n = self.batch_size
+        for name, width in (
+            ("state", 6),
+            ("contact", 4),
+            ("com", 4),
+            ("tau", 2),
+            ("case", 1),
+            ("theta_des", 1),
+        ):
+            self.declare_input(name, width)
+        self._metrics = self.DeclareDiscreteState(_initial_metrics(n).reshape(-1))
+        self._fallen = self.DeclareDiscreteState(np.zeros(n))
+        self.DeclareStateOutputPort("frozen", self._fallen)
+
+        def update(context, discrete_state):
+            t = context.get_time()
+            m = context.get_discrete_state(self._metrics).get_value().reshape(n, len(METRICS)).copy()
+            x = self.read(context, "state")
+            contact = self.read(context, "contact")
+            com_x = self.read(context, "com")[:, 0]
+            tau = self.read(context, "tau")
+            case = self.read(context, "case")[:, 0]
+            theta_des = self.read(context, "theta_des")[:, 0]
+            live = m[:, M["fallen"]] == 0
+            with np.errstate(invalid="ignore"):
+                reason = np.where(live, fall_reason(x, contact, body, criteria), 0.0)
+                falls = reason > 0
+                m[falls, M["fallen"]] = 1.0
+                m[falls, M["fall_reason"]] = reason[falls]
+                m[falls, M["fall_time"]] = t
+                self._accumulate(m, live & ~falls, t, x, contact, com_x, tau, case, theta_des, body)
+            discrete_state.get_mutable_vector(self._metrics).SetFromVector(m.reshape(-1))
+            discrete_state.get_mutable_vector(self._fallen).SetFromVector(m[:, M["fallen"]])
+
+        self._period = period
+        self._window_start = window_start
+        self._window_mid = window_start if window_mid is None else window_mid
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, update)
+
+    def _accumulate(self, m, live, t, x, contact, com_x, tau, case, theta_des, body):
+        h = self._period
+        k = live
+        for c in (1, 2, 3):
+            m[k & (case == c), M[f"time_case{c}"]] += h
+        prev = m[:, M["prev_case"]]
+        switched = k & (case != prev)
+        m[switched, M["switches"]] += 1
+        entered1 = switched & (case == 1)
+        left1 = switched & (prev == 1)
+        m[entered1, M["last_entry_case1"]] = t
+        m[left1, M["last_exit_case1"]] = t
+        in2 = k & (case == 2)
+        m[in2, M["case2_episode"]] += h
+        m[k & ~in2, M["case2_episode"]] = 0.0
+        m[k, M["case2_longest"]] = np.maximum(m[k, M["case2_longest"]], m[k, M["case2_episode"]])
+        m[k, M["prev_case"]] = case[k]
+        m[k, M["peak_tau1"]] = np.maximum(m[k, M["peak_tau1"]], np.abs(tau[k, 0]))
+        m[k, M["peak_tau2"]] = np.maximum(m[k, M["peak_tau2"]], np.abs(tau[k, 1]))
+        demand = contact[:, 2]
+        m[k, M["peak_friction_demand"]] = np.maximum(m[k, M["peak_friction_demand"]], demand[k])
+        m[k & (demand > body.mu), M["time_friction_exceeded"]] += h
+        m[k, M["min_F_n"]] = np.minimum(m[k, M["min_F_n"]], contact[k, 0])
+        m[k, M["theta_min"]] = np.minimum(m[k, M["theta_min"]], x[k, 0])
+        m[k, M["theta_max"]] = np.maximum(m[k, M["theta_max"]], x[k, 0])
+        m[k, M["tracking_sq"]] += h * (x[k, 0] - theta_des[k]) ** 2
+        m[k, M["samples"]] += 1
+        if t >= self._window_start - 1e-12:
+            half = "late_max_com_x" if t >= self._window_mid - 1e-12 else "early_max_com_x"
+            m[k, M[half]] = np.maximum(m[k, M[half]], np.abs(com_x[k]))
+            m[k, M["window_max_com_x"]] = np.maximum(m[k, M["window_max_com_x"]], np.abs(com_x[k]))
+            m[k, M["window_max_beta_tilde"]] = np.maximum(
+                m[k, M["window_max_beta_tilde"]], np.abs(x[k, 2] - body.beta0)
+            )
+
+    def metrics(self, context) -> np.ndarray:
+        """(N, len(METRICS)) array of the metrics so far."""
+        return context.get_discrete_state(self._metrics).get_value().reshape(self.batch_size, len(METRICS))

@@ -1,0 +1,59 @@
+"""The nonlinear maps ('NL' in the paper's Figure 2) from a desired point to theta_des.
+
+The contact of the foot on the log lies at x = -r sin(theta) (the point M of
+Eq. (eom_muscle)), so the foot angle that puts it at x_des is
+theta = -asin(x_des / r). The paper's Eq. (case13_theta_xcontact) drops the
+minus sign; with it Cases 1 and 3 push the contact the wrong way (NOTES.md),
+so the literal sign is an option, off by default. The clip of theta_des to
+[-limit, limit] that the paper states for Case 2 is applied in every case.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from logbalance.systems.batched import BatchedSystem
+
+
+def contact_to_foot_angle(x_contact_des: np.ndarray, r: float, limit: float, literal_sign: bool = False):
+    """theta_des [rad] = clip(-asin(clip(x_des / r, -1, 1)), -limit, limit)."""
+    sign = 1.0 if literal_sign else -1.0
+    theta = sign * np.arcsin(np.clip(x_contact_des / r, -1.0, 1.0))
+    return np.clip(theta, -limit, limit)
+
+
+def com_to_foot_angle(com_x_des: np.ndarray, r: float, c2: float, limit: float):
+    """The paper's Eq. (ankle_nl): gamma = -asin(COM_x_des / r) - C2 sign; theta_des = clip(gamma).
+
+    The offset is -C2 where COM_x_des > 0 and +C2 where COM_x_des <= 0, as written.
+    """
+    gamma = -np.arcsin(np.clip(com_x_des / r, -1.0, 1.0)) + np.where(com_x_des > 0, -c2, c2)
+    return np.clip(gamma, -limit, limit)
+
+
+class ContactToFootAngle(BatchedSystem):
+    """x_contact_des [m] -> theta_des [rad] (Cases 1 and 3). Ports ``x_contact_des``, ``theta_des``."""
+
+    def __init__(self, r: float, limit: float, literal_sign: bool = False, batch_size: int = 1):
+        super().__init__(batch_size)
+        self.declare_input("x_contact_des", 1)
+        self.declare_direct_output(
+            "theta_des",
+            1,
+            lambda c: contact_to_foot_angle(self.read(c, "x_contact_des"), r, limit, literal_sign),
+            ("x_contact_des",),
+        )
+
+
+class ComToFootAngle(BatchedSystem):
+    """COM_x_des [m] -> theta_des [rad] (Case 2). Ports ``com_x_des``, ``theta_des``."""
+
+    def __init__(self, r: float, c2: float, limit: float, batch_size: int = 1):
+        super().__init__(batch_size)
+        self.declare_input("com_x_des", 1)
+        self.declare_direct_output(
+            "theta_des",
+            1,
+            lambda c: com_to_foot_angle(self.read(c, "com_x_des"), r, c2, limit),
+            ("com_x_des",),
+        )

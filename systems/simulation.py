@@ -1,0 +1,243 @@
+"""Simulating a batch of closed-loop scenarios, returning data.
+
+One BatchSimulator holds one closed-loop Diagram for a parameter set and a
+batch size and runs chunk after chunk on it: a Diagram holding a Python
+system is never freed, so a study must not build one per chunk. Integration
+is fixed-step (default third-order Runge-Kutta at the control period), so
+scenario i's numbers do not depend on which other scenarios share its batch.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import Diagram
+
+from logbalance.plants import dynamics
+from logbalance.plants.body_params import BodyParams
+from logbalance.plants.human_on_log import COM_NAMES, CONTACT_NAMES, STATE_NAMES
+from logbalance.systems.closed_loop import build_closed_loop
+from logbalance.systems.controller_params import ControllerParams
+from logbalance.systems.fall_monitor import FALL_REASONS, METRICS, FallCriteria, M
+
+INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
+
+
+@dataclass(frozen=True)
+class IntegratorParams:
+    """Fixed-step integration.
+
+    Attributes
+    ----------
+    scheme : str
+        One of INTEGRATORS (Drake's explicit Runge-Kutta integrators).
+    steps_per_period : int
+        Integration steps per control period, >= 1 (the step is the period over this).
+    """
+
+    scheme: str = "runge_kutta3"
+    steps_per_period: int = 1
+
+    def __post_init__(self) -> None:
+        if self.scheme not in INTEGRATORS:
+            raise ValueError(
+                f"IntegratorParams.scheme = {self.scheme!r}: must be one of {', '.join(INTEGRATORS)}"
+            )
+        if (
+            isinstance(self.steps_per_period, bool)
+            or not isinstance(self.steps_per_period, int)
+            or (self.steps_per_period < 1)
+        ):
+            raise ValueError(
+                f"IntegratorParams.steps_per_period = {self.steps_per_period!r}: must be an int >= 1"
+            )
+
+
+@dataclass(frozen=True)
+class StabilizationCriterion:
+    """When a run that did not fall counts as stabilized.
+
+    Stabilized: not fallen over the horizon, in Case 1 at the end, inside the
+    band |COM_x| <= com_band, |beta_tilde| <= beta_band over the whole final
+    window, and converging: over the window's later half |COM_x| stays below
+    its maximum over the earlier half, or below ``settled`` (a bounded limit
+    cycle inside the band is not stabilized).
+
+    Attributes
+    ----------
+    window : float  [s], the final window's length, > 0
+    com_band : float or None  [m]; None: the supervisor's com_enter_case2
+    beta_band : float or None  [rad]; None: the supervisor's beta_enter_case3
+    settled : float  [m], |COM_x| that counts as at rest
+    """
+
+    window: float = 1.0
+    com_band: float | None = None
+    beta_band: float | None = None
+    settled: float = 1e-3
+
+
+@dataclass
+class BatchResult:
+    """Per-scenario metrics (one row each) and the recorded trajectories by scenario index."""
+
+    metrics: pd.DataFrame
+    trajectories: dict[int, pd.DataFrame] = field(default_factory=dict)
+
+
+class BatchSimulator:
+    """Runs chunks of up to batch_size scenarios on one closed-loop diagram."""
+
+    def __init__(
+        self,
+        *,
+        body: BodyParams = BodyParams(),
+        controller: ControllerParams = ControllerParams(),
+        batch_size: int = 1,
+        horizon: float = 10.0,
+        max_kicks: int = 3,
+        criteria: FallCriteria = FallCriteria(),
+        integrator: IntegratorParams = IntegratorParams(),
+        stabilization: StabilizationCriterion = StabilizationCriterion(),
+        controller_diagram: Diagram | None = None,
+    ):
+        """``controller_diagram`` replaces the switched controller (e.g. the flat-ground
+        baseline); it must have a ZeroOrderHold named "sample" on its ``state`` input."""
+        if not horizon > 0:
+            raise ValueError(f"horizon = {horizon!r}: must be > 0")
+        self.body, self.controller, self.horizon = body, controller, horizon
+        self.batch_size, self.integrator, self.stabilization = batch_size, integrator, stabilization
+        self.diagram = build_closed_loop(
+            body=body,
+            controller=controller,
+            batch_size=batch_size,
+            max_kicks=max_kicks,
+            criteria=criteria,
+            window_start=horizon - stabilization.window,
+            window_mid=horizon - stabilization.window / 2,
+            controller_diagram=controller_diagram,
+        )
+        self.monitor = self.diagram.GetSubsystemByName("monitor")
+        self.sample = self.diagram.GetSubsystemByName("controller").GetSubsystemByName("sample")
+        self.kicks = self.diagram.GetSubsystemByName("hip_kicks")
+        self.equilibrium = dynamics.equilibrium(body)
+
+    def run(
+        self,
+        initial_states: np.ndarray,
+        kicks: np.ndarray | None = None,
+        *,
+        record: Sequence[int] = (),
+        record_period: float | None = None,
+    ) -> BatchResult:
+        """Simulate n <= batch_size scenarios from (n, 6) initial states with (n, K, 4) kicks.
+
+        ``record`` names the rows (0..n-1) whose trajectories to keep, sampled
+        every ``record_period`` s (default: every control sample). A row at
+        time t holds the state x(t) and the commands (tau, case, theta_des,
+        hip_force) held over (t - h, t], the ones that brought the state there.
+        """
+        x0 = np.asarray(initial_states, dtype=float)
+        n, big_n = len(x0), self.batch_size
+        if x0.ndim != 2 or x0.shape[1] != 6 or not 0 < n <= big_n:
+            raise ValueError(f"initial_states must have shape (n, 6) with 1 <= n <= {big_n}, not {x0.shape}")
+        h = self.controller.control_period
+        # Unused rows of a short chunk start at the equilibrium, frozen from the start.
+        padded = np.tile(self.equilibrium.state, (big_n, 1))
+        padded[:n] = x0
+        context = self.diagram.CreateDefaultContext()
+        context.SetContinuousState(padded.reshape(-1))
+        # The controller's sample-and-hold starts holding the initial state, not zeros, so the
+        # layers' outputs before the first sample are those of the true initial state.
+        self.sample.GetMyMutableContextFromRoot(context).SetDiscreteState(padded.reshape(-1))
+        kick_array = np.zeros((big_n, 1, 4)) if kicks is None else np.asarray(kicks, dtype=float)
+        if kicks is not None:
+            full = np.zeros((big_n, kick_array.shape[1], 4))
+            full[:n] = kick_array
+            kick_array = full
+        self.kicks.set_schedule(self.kicks.GetMyMutableContextFromRoot(context), kick_array)
+        if n < big_n:
+            monitor_context = self.monitor.GetMyMutableContextFromRoot(context)
+            frozen = np.zeros(big_n)
+            frozen[n:] = 1.0
+            monitor_context.SetDiscreteState(1, frozen)
+
+        simulator = Simulator(self.diagram, context)
+        integrator = ResetIntegratorFromFlags(
+            simulator, self.integrator.scheme, h / self.integrator.steps_per_period
+        )
+        integrator.set_fixed_step_mode(True)
+        simulator.Initialize()
+        rows = list(record)
+        trajectories: dict[int, list[np.ndarray]] = {i: [] for i in rows}
+        if rows:
+            period = h if record_period is None else record_period
+            steps = max(1, round(period / h))
+            times = np.arange(0, round(self.horizon / h) + 1, steps) * h
+            for t in times:
+                simulator.AdvanceTo(float(t))
+                self._record(context, rows, trajectories)
+        simulator.AdvanceTo(self.horizon)
+        metrics = self.monitor.metrics(self.monitor.GetMyContextFromRoot(context))[:n]
+        final = context.get_continuous_state_vector().CopyToVector().reshape(big_n, 6)[:n]
+        table = self._table(metrics, final)
+        return BatchResult(metrics=table, trajectories={i: self._frame(trajectories[i], i) for i in rows})
+
+    def _record(self, context, rows, trajectories) -> None:
+        out = {
+            name: self.diagram.GetOutputPort(name).Eval(context).reshape(self.batch_size, -1)
+            for name in ("state", "com", "contact", "tau", "case", "theta_des", "hip_force")
+        }
+        t = context.get_time()
+        for i in rows:
+            trajectories[i].append(np.concatenate([[t], *(out[k][i] for k in out)]))
+
+    @staticmethod
+    def _frame(samples: list[np.ndarray], index: int) -> pd.DataFrame:
+        columns = [
+            "t",
+            *STATE_NAMES,
+            *COM_NAMES,
+            *CONTACT_NAMES,
+            "tau1",
+            "tau2",
+            "case",
+            "theta_des",
+            "hip_force_x",
+            "hip_force_y",
+        ]
+        frame = pd.DataFrame(np.array(samples), columns=columns)
+        frame["case"] = frame["case"].astype(int)
+        frame.attrs["scenario"] = index
+        return frame
+
+    def _table(self, metrics: np.ndarray, final: np.ndarray) -> pd.DataFrame:
+        s = self.stabilization
+        sup = self.controller.supervisor
+        com_band = sup.com_enter_case2 if s.com_band is None else s.com_band
+        beta_band = sup.beta_enter_case3 if s.beta_band is None else s.beta_band
+        table = pd.DataFrame(metrics, columns=METRICS).drop(columns=["prev_case", "case2_episode", "samples"])
+        table["fallen"] = table["fallen"].astype(bool)
+        table["fall_reason"] = [FALL_REASONS[int(c)] for c in table["fall_reason"]]
+        table["switches"] = table["switches"].astype(int)
+        table["final_case"] = metrics[:, M["prev_case"]].astype(int)
+        samples = np.maximum(metrics[:, M["samples"]], 1)
+        table["theta_tracking_rms"] = np.sqrt(
+            metrics[:, M["tracking_sq"]] / (samples * self.controller.control_period)
+        )
+        table = table.drop(columns=["tracking_sq"])
+        for j, name in enumerate(STATE_NAMES):
+            table[f"final_{name}"] = final[:, j]
+        table["final_COM_x"] = dynamics.com(final[:, :3], final[:, 3:], self.body)[:, 0]
+        table["stabilized"] = (
+            ~table["fallen"]
+            & (table["final_case"] == 1)
+            & (table["window_max_com_x"] <= com_band)
+            & (table["window_max_beta_tilde"] <= beta_band)
+            & ((table["late_max_com_x"] < table["early_max_com_x"]) | (table["late_max_com_x"] <= s.settled))
+        )
+        return table

@@ -1,0 +1,49 @@
+"""The case supervisor: which of the three controllers acts, with hysteresis.
+
+It samples the plant's state at the control period and keeps the active case
+(1, 2 or 3) per instance as discrete state; its output changes only at
+samples. The transition table is SupervisorParams' docstring.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from logbalance.plants import dynamics
+from logbalance.plants.body_params import BodyParams
+from logbalance.systems.batched import BatchedSystem
+from logbalance.systems.controller_params import SupervisorParams
+
+
+def next_case(case: np.ndarray, com_x: np.ndarray, beta_tilde: np.ndarray, s: SupervisorParams) -> np.ndarray:
+    """One step of the transition table, elementwise over instances."""
+    c, b = np.abs(com_x), np.abs(beta_tilde)
+    new = case.copy()
+    in1, in2, in3 = case == 1, case == 2, case == 3
+    new[in1 & (b > s.beta_enter_case3)] = 3
+    new[in1 & (c > s.com_enter_case2)] = 2  # falling beats a bent torso
+    back = in2 & (c < s.com_exit_case2)
+    new[back] = np.where(b[back] < s.beta_exit_case3, 1, 3)
+    new[in3 & (b < s.beta_exit_case3)] = 1
+    new[in3 & (c > s.com_enter_case2)] = 2
+    return new
+
+
+class CaseSupervisor(BatchedSystem):
+    """Input ``state`` (the plant's, sampled); output ``case`` in {1, 2, 3} per instance."""
+
+    def __init__(self, body: BodyParams, params: SupervisorParams, period: float, batch_size: int = 1):
+        super().__init__(batch_size)
+        self.params = params
+        self.declare_input("state", 6)
+        self._case = self.DeclareDiscreteState(np.ones(self.batch_size))
+        self.DeclareStateOutputPort("case", self._case)
+
+        def update(context, discrete_state):
+            x = self.read(context, "state")
+            com_x = dynamics.com(x[:, :3], x[:, 3:], body)[:, 0]
+            case = context.get_discrete_state(self._case).get_value()
+            new = next_case(case, com_x, x[:, 2] - body.beta0, params)
+            discrete_state.get_mutable_vector(self._case).SetFromVector(new)
+
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, update)

@@ -1,0 +1,118 @@
+"""The paper's switched multi-layer torque controller (its Figure 2) as one Drake Diagram.
+
+    state -> [sample] -> features -+-> hip_pd -----------------------> tau2 (Case 1)
+                                   +-> case1_lqr -> contact_to_theta_1 -> theta_des (Case 1)
+                                   +-> case2_lqr -> tau2 (Case 2)
+                                   |            \\-> com_to_theta_2 ---> theta_des (Case 2)
+                                   +-> case3_lqr -> tau2 (Case 3)
+                                   |            \\-> contact_to_theta_3 -> theta_des (Case 3)
+    state -> supervisor -> case -> selector -> tau2, theta_des -> ankle_pid -> tau1
+                                                    tau1, tau2 -> joint_torques -> tau
+
+The state is sampled once, by a ZeroOrderHold at the control period; every
+layer is a direct function of that sample, with discrete state only where
+there is memory (the supervisor's case, the PID's integral). So the whole
+chain adds one sample-and-hold, not one sample of delay per layer.
+
+.. pydrake_system::
+    name: SwitchedController
+    input_ports:
+    - state      [theta, alpha, beta, rates] per instance
+    output_ports:
+    - tau        [tau1, tau2] N m per instance
+    - case       1, 2 or 3 per instance
+    - theta_des  rad per instance
+"""
+
+from __future__ import annotations
+
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import ZeroOrderHold
+
+from logbalance.plants import dynamics
+from logbalance.plants.body_params import BodyParams
+from logbalance.plants.human_on_log import check_batch_size
+from logbalance.systems.ankle_pid import AnklePID
+from logbalance.systems.body_features import BodyFeatures
+from logbalance.systems.case1 import Case1Planner, HipPD
+from logbalance.systems.case2 import Case2Planner
+from logbalance.systems.case3 import Case3Planner
+from logbalance.systems.case_selector import CaseSelector
+from logbalance.systems.controller_params import ControllerParams
+from logbalance.systems.design_models import LqrGains, lqr_gains
+from logbalance.systems.foot_angle import ComToFootAngle, ContactToFootAngle
+from logbalance.systems.joint_torques import JointTorques
+from logbalance.systems.supervisor import CaseSupervisor
+
+
+def build_switched_controller(
+    *,
+    body: BodyParams = BodyParams(),
+    params: ControllerParams = ControllerParams(),
+    batch_size: int = 1,
+    gains: LqrGains | None = None,
+) -> Diagram:
+    """The controller Diagram for N = batch_size instances; see the module docstring.
+
+    ``gains`` defaults to lqr_gains(body, params); pass them to share one design
+    across many diagrams.
+    """
+    n = check_batch_size(batch_size)
+    gains = lqr_gains(body, params) if gains is None else gains
+    eq = dynamics.equilibrium(body)
+    tau1_eq, tau2_eq = float(eq.tau[0]), float(eq.tau[1])
+    h = params.control_period
+    b = DiagramBuilder()
+
+    def add(name, system):
+        return b.AddNamedSystem(name, system)
+
+    sample = add("sample", ZeroOrderHold(h, 6 * n))
+    features = add("features", BodyFeatures(body, n))
+    supervisor = add("supervisor", CaseSupervisor(body, params.supervisor, h, n))
+    hip_pd = add("case1_hip_pd", HipPD(params.case1.hip_kp, params.case1.hip_kd, tau2_eq, n))
+    case1 = add("case1_lqr", Case1Planner(gains.case1, n))
+    nl1 = add(
+        "case1_contact_to_theta",
+        ContactToFootAngle(body.r, params.theta_des_limit, params.literal_asin_sign, n),
+    )
+    case2 = add(
+        "case2_lqr", Case2Planner(gains.case2, gains.case2_closed_loop, params.case2.preview, tau2_eq, n)
+    )
+    nl2 = add("case2_com_to_theta", ComToFootAngle(body.r, params.case2.c2, params.theta_des_limit, n))
+    case3 = add("case3_lqr", Case3Planner(gains.case3, tau2_eq, n))
+    nl3 = add(
+        "case3_contact_to_theta",
+        ContactToFootAngle(body.r, params.theta_des_limit, params.literal_asin_sign, n),
+    )
+    selector = add("selector", CaseSelector(n))
+    pid = add("ankle_pid", AnklePID(params.ankle, tau1_eq, h, params.torque_limits, n))
+    torques = add("joint_torques", JointTorques(params.torque_limits, n))
+
+    c = b.Connect
+    c(sample.get_output_port(), features.GetInputPort("state"))
+    for layer in (hip_pd, case1, case2, case3):
+        c(features.GetOutputPort("features"), layer.GetInputPort("features"))
+    c(features.GetOutputPort("features"), pid.GetInputPort("features"))
+    c(case1.GetOutputPort("x_contact_des"), nl1.GetInputPort("x_contact_des"))
+    c(case2.GetOutputPort("com_x_des"), nl2.GetInputPort("com_x_des"))
+    c(case3.GetOutputPort("x_contact_des"), nl3.GetInputPort("x_contact_des"))
+    c(supervisor.GetOutputPort("case"), selector.GetInputPort("case"))
+    c(hip_pd.GetOutputPort("tau2"), selector.GetInputPort("tau2_case1"))
+    c(case2.GetOutputPort("tau2"), selector.GetInputPort("tau2_case2"))
+    c(case3.GetOutputPort("tau2"), selector.GetInputPort("tau2_case3"))
+    c(nl1.GetOutputPort("theta_des"), selector.GetInputPort("theta_des_case1"))
+    c(nl2.GetOutputPort("theta_des"), selector.GetInputPort("theta_des_case2"))
+    c(nl3.GetOutputPort("theta_des"), selector.GetInputPort("theta_des_case3"))
+    c(selector.GetOutputPort("theta_des"), pid.GetInputPort("theta_des"))
+    c(pid.GetOutputPort("tau1"), torques.GetInputPort("tau1"))
+    c(selector.GetOutputPort("tau2"), torques.GetInputPort("tau2"))
+
+    b.ExportInput(sample.get_input_port(), "state")
+    b.ConnectInput("state", supervisor.GetInputPort("state"))
+    b.ExportOutput(torques.GetOutputPort("tau"), "tau")
+    b.ExportOutput(supervisor.GetOutputPort("case"), "case")
+    b.ExportOutput(selector.GetOutputPort("theta_des"), "theta_des")
+    diagram = b.Build()
+    diagram.set_name("switched_controller")
+    return diagram

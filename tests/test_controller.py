@@ -1,0 +1,239 @@
+"""The switched multi-layer controller: its design constants, its layers and the closed loop."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.systems.controllers import LinearQuadraticRegulator
+
+from logbalance.analysis.closed_loop_stability import sampled_data_stability
+from logbalance.plants import BodyParams, dynamics, equilibrium
+from logbalance.plants.initial_conditions import foot_roll, initial_state, rigid_lean
+from logbalance.systems.controller_params import (
+    AnklePIDParams,
+    ControllerParams,
+    SupervisorParams,
+)
+from logbalance.systems.design_models import linearized_constants, lqr_gains, paper_constants
+from logbalance.systems.flat_ground_baseline import build_flat_ground_controller
+from logbalance.systems.foot_angle import com_to_foot_angle, contact_to_foot_angle
+from logbalance.systems.simulation import BatchSimulator
+from logbalance.systems.supervisor import next_case
+from logbalance.systems.switched_controller import build_switched_controller
+
+P = BodyParams()
+
+
+# -- design constants and gains ------------------------------------------------
+
+
+def test_case2_constant_matches_the_papers_equations():
+    k = paper_constants(P)
+    assert k.C1 == pytest.approx(0.017857, abs=1e-6)  # NOTES.md: 0.01786 (m/s^2)/(N m)
+    alpha_per_tau2 = -(P.l1 + P.l2) / (P.l1**2 * P.l2 * P.m1)
+    assert alpha_per_tau2 == pytest.approx(-0.09566, abs=1e-5)
+    assert k.C3 / alpha_per_tau2 == pytest.approx(-2.2095, abs=1e-4)
+
+
+def test_linearized_plant_gives_the_same_c1():
+    """Drake's Linearize of the full plant agrees with the paper's reduced model on C1."""
+    assert linearized_constants(P).C1 == pytest.approx(paper_constants(P).C1, rel=1e-6)
+
+
+def test_pendulum_length_is_the_com_height_above_the_contact():
+    com_y = dynamics.com(equilibrium(P).q, np.zeros(3), P)[1]
+    assert paper_constants(P).g_over_L == pytest.approx(P.g / (com_y - P.r))
+
+
+def test_lqr_gain_matches_closed_form_for_double_integrator():
+    """x'' = b u, Q = diag(q1, q2), R = r: K = [sqrt(q1/r), sqrt(q2/r + 2 sqrt(q1/r)/b)]."""
+    b, q1, q2, r = 0.017857, 1e8, 1e6, 1.0
+    k, _ = LinearQuadraticRegulator(
+        np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [b]]), np.diag([q1, q2]), np.array([[r]])
+    )
+    np.testing.assert_allclose(
+        k[0], [math.sqrt(q1 / r), math.sqrt(q2 / r + 2 * math.sqrt(q1 / r) / b)], rtol=1e-9
+    )
+
+
+def test_each_case_model_is_stabilized_by_its_gain():
+    from logbalance.systems.design_models import case1_model, case2_model, case3_model
+
+    g = lqr_gains(P, ControllerParams())
+    for model, k in ((case1_model, g.case1), (case2_model, g.case2), (case3_model, g.case3)):
+        a, b = model(g.constants)
+        assert np.max(np.linalg.eigvals(a - b @ k).real) < 0
+
+
+# -- the nonlinear maps and the supervisor -------------------------------------
+
+
+def test_contact_map_puts_the_contact_where_asked():
+    x_des = np.array([-0.03, 0.0, 0.02])
+    theta = contact_to_foot_angle(x_des, P.r, math.pi / 6)
+    np.testing.assert_allclose(-P.r * np.sin(theta), x_des, atol=1e-15)  # contact x = -r sin(theta)
+    literal = contact_to_foot_angle(x_des, P.r, math.pi / 6, literal_sign=True)
+    np.testing.assert_allclose(literal, -theta)
+    assert contact_to_foot_angle(np.array([0.5]), P.r, math.pi / 6)[0] == pytest.approx(-math.pi / 6)
+
+
+def test_ankle_nl_offsets_and_clips_as_written():
+    c2 = 0.05
+    theta = com_to_foot_angle(np.array([0.01, -0.01, 0.0, 0.2]), P.r, c2, math.pi / 6)
+    np.testing.assert_allclose(theta[:3], [-math.asin(0.1) - c2, math.asin(0.1) + c2, c2])
+    assert theta[3] == pytest.approx(-math.pi / 6)
+
+
+def test_supervisor_transition_table():
+    s = SupervisorParams()
+    big, mid, small = (
+        s.com_enter_case2 * 1.5,
+        (s.com_enter_case2 + s.com_exit_case2) / 2,
+        s.com_exit_case2 / 2,
+    )
+    bent, half, straight = s.beta_enter_case3 * 1.5, (s.beta_enter_case3 + s.beta_exit_case3) / 2, 0.0
+    cases = np.array([1, 1, 1, 2, 2, 2, 3, 3, 3, 1, 3])
+    com = np.array([big, small, mid, small, small, mid, big, small, mid, small, small])
+    beta = np.array([straight, bent, half, straight, bent, straight, straight, straight, half, half, half])
+    expected = [2, 3, 1, 1, 3, 2, 2, 1, 3, 1, 3]
+    np.testing.assert_array_equal(next_case(cases.astype(float), com, beta, s), expected)
+
+
+# -- the controller and the closed loop ----------------------------------------
+
+
+def test_controller_outputs_for_a_batch_equal_those_for_single_instances():
+    rng = np.random.default_rng(11)
+    n = 12
+    x = np.tile(equilibrium(P).state, (n, 1)) + rng.normal(0, [0.05, 0.03, 0.2, 0.3, 0.3, 0.5], (n, 6))
+    cases = rng.integers(1, 4, n).astype(float)
+
+    def outputs(diagram, xs, cs):
+        ctx = diagram.CreateDefaultContext()
+        diagram.GetSubsystemByName("sample").GetMyMutableContextFromRoot(ctx).SetDiscreteState(xs.reshape(-1))
+        diagram.GetSubsystemByName("supervisor").GetMyMutableContextFromRoot(ctx).SetDiscreteState(0, cs)
+        diagram.get_input_port(0).FixValue(ctx, xs.reshape(-1))
+        return [diagram.GetOutputPort(k).Eval(ctx) for k in ("tau", "case", "theta_des")]
+
+    batch = outputs(build_switched_controller(body=P, batch_size=n), x, cases)
+    single = build_switched_controller(body=P)
+    for i in range(n):
+        for got, whole, width in zip(
+            outputs(single, x[i : i + 1], cases[i : i + 1]), batch, (2, 1, 1), strict=True
+        ):
+            np.testing.assert_array_equal(got, whole[i * width : (i + 1) * width])
+
+
+def test_case1_closed_loop_is_locally_stable_at_the_equilibrium():
+    s = sampled_data_stability(P, ControllerParams(), case=1)
+    assert s.stable, f"spectral radius {s.spectral_radius}"
+    assert np.max(s.continuous_equivalent.real) < 0
+
+
+def test_stiff_ankle_gains_make_case1_unstable():
+    """The analysis is not a rubber stamp: a stiffer ankle PID destabilizes Case 1."""
+    stiff = ControllerParams(ankle=AnklePIDParams(kp=800.0, ki=400.0, kd=30.0))
+    assert not sampled_data_stability(P, stiff, case=1).stable
+
+
+def test_small_lean_returns_to_the_equilibrium():
+    sim = BatchSimulator(body=P, batch_size=2, horizon=6.0)
+    result = sim.run(np.array([rigid_lean(0.005, P), rigid_lean(-0.005, P)]))
+    m = result.metrics
+    assert m["stabilized"].all(), m[["fall_reason", "final_COM_x"]]
+    assert np.all(np.abs(m["final_COM_x"]) < 1e-3)
+    assert np.all(np.abs(m["final_beta"] - P.beta0) < 0.01)
+    assert (m["final_case"] == 1).all()
+
+
+def test_large_lean_falls_for_a_physical_reason():
+    sim = BatchSimulator(body=P, batch_size=2, horizon=3.0)
+    m = sim.run(np.array([rigid_lean(0.25, P), rigid_lean(-0.2, P)])).metrics
+    assert m["fallen"].all()
+    assert set(m["fall_reason"]) <= {
+        "lift_off",
+        "contact_off_foot",
+        "ankle_dorsiflexion",
+        "ankle_plantarflexion",
+        "hip_extension",
+        "hip_flexion",
+    }
+    assert np.all(m["fall_time"] < 3.0)
+
+
+@pytest.mark.parametrize("force", [60.0, -60.0])
+def test_one_kick_passes_through_the_cases_in_order(force):
+    sim = BatchSimulator(body=P, batch_size=1, horizon=6.0)
+    kick = np.array([[[1.0, 1.1, force, 0.0]]])
+    result = sim.run(equilibrium(P).state[None], kick, record=[0])
+    m, traj = result.metrics.iloc[0], result.trajectories[0]
+    assert m["stabilized"], m
+    case = traj["case"].to_numpy()
+    visited = case[np.r_[True, case[1:] != case[:-1]]]
+    assert list(visited) == [1, 2, 3, 1], visited
+    assert 0 < m["case2_longest"] < 1.0
+    assert (traj.loc[traj.t < 1.0, "case"] == 1).all()  # nothing happens before the kick
+    # The kick acts over exactly [1.0, 1.1); a row holds what acted over (t - h, t].
+    kicked = traj.loc[traj.hip_force_x != 0, "t"]
+    assert kicked.min() == pytest.approx(1.001) and kicked.max() == pytest.approx(1.1)
+    assert len(kicked) == 100
+
+
+def test_flat_ground_baseline_fails_where_the_switched_controller_does_not():
+    """The paper: a flat-ground posture controller fails even from COM_x(0) = 5 mm."""
+    x0 = rigid_lean(0.005, P)[None]
+    flat = BatchSimulator(
+        body=P, batch_size=1, horizon=5.0, controller_diagram=build_flat_ground_controller(body=P)
+    ).run(x0)
+    switched = BatchSimulator(body=P, batch_size=1, horizon=5.0).run(x0)
+    assert flat.metrics["fallen"].iloc[0]
+    assert switched.metrics["stabilized"].iloc[0]
+
+
+def test_a_scenario_gives_the_same_numbers_in_any_batch():
+    x = np.array([rigid_lean(c, P) for c in (0.004, -0.003, 0.03)])
+    kicks = np.zeros((3, 1, 4))
+    kicks[2, 0] = [0.2, 0.3, 60.0, 0.0]
+    alone = BatchSimulator(body=P, batch_size=1, horizon=1.0).run(x[2:], kicks[2:]).metrics
+    together = BatchSimulator(body=P, batch_size=4, horizon=1.0).run(x, kicks).metrics
+    numeric = alone.select_dtypes("number").columns
+    np.testing.assert_array_equal(alone[numeric].to_numpy(), together[numeric].iloc[2:].to_numpy())
+
+
+# -- initial conditions and bad input ------------------------------------------
+
+
+@pytest.mark.parametrize("com_x", [-0.05, 0.0, 0.096])
+def test_rigid_lean_has_the_asked_com_and_the_equilibrium_hip_angle(com_x):
+    x = rigid_lean(com_x, P)
+    eq = equilibrium(P).state
+    assert dynamics.com(x[:3], x[3:], P)[0] == pytest.approx(com_x, abs=1e-12)
+    assert x[0] == 0 and x[2] - x[1] == pytest.approx(eq[2] - eq[1])
+    np.testing.assert_array_equal(x[3:], 0.0)
+
+
+def test_foot_roll_family_and_unknown_family():
+    x = foot_roll(0.01, P)
+    assert dynamics.com(x[:3], x[3:], P)[0] == pytest.approx(0.01, abs=1e-9)
+    with pytest.raises(ValueError, match="unknown initial-condition family 'tilt'"):
+        initial_state("tilt", 0.0, P)
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: ControllerParams(control_period=0.0), "ControllerParams.control_period = 0.0: must be > 0"),
+        (lambda: ControllerParams(design_model="magic"), "ControllerParams.design_model = 'magic'"),
+        (lambda: AnklePIDParams(kp=-1.0), "AnklePIDParams.kp = -1.0: must be > 0"),
+        (
+            lambda: SupervisorParams(com_enter_case2=0.01, com_exit_case2=0.02),
+            "SupervisorParams.com_exit_case2 = 0.02: must be below",
+        ),
+    ],
+)
+def test_bad_controller_parameters_are_refused(make, message):
+    with pytest.raises(ValueError) as err:
+        make()
+    assert message in str(err.value)
