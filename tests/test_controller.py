@@ -138,6 +138,20 @@ def test_stiff_ankle_gains_make_case1_unstable():
     assert not sampled_data_stability(P, stiff, case=1).stable
 
 
+@pytest.mark.parametrize(
+    ("ankle", "grows"), [(AnklePIDParams(), False), (AnklePIDParams(kp=800.0, ki=400.0, kd=30.0), True)]
+)
+def test_simulation_confirms_the_linear_stability_verdict(ankle, grows):
+    """A 0.5 mm lean decays under the default gains and grows under the stiff ones, as the eigenvalues say."""
+    params = ControllerParams(ankle=ankle)
+    assert sampled_data_stability(P, params).stable is not grows
+    sim = BatchSimulator(body=P, controller=params, batch_size=1, horizon=3.0)
+    traj = sim.run(rigid_lean(0.0005, P)[None], record=[0], record_period=0.01).trajectories[0]
+    early = traj.loc[(traj.t > 0.5) & (traj.t < 1.0), "COM_x"].abs().max()
+    late = traj.loc[traj.t > 2.5, "COM_x"].abs().max()
+    assert (late > 5 * early) if grows else (late < early / 5)
+
+
 def test_small_lean_returns_to_the_equilibrium():
     sim = BatchSimulator(body=P, batch_size=2, horizon=6.0)
     result = sim.run(np.array([rigid_lean(0.005, P), rigid_lean(-0.005, P)]))
