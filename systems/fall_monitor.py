@@ -53,6 +53,10 @@ METRICS = (
     "last_exit_case1",
     "peak_tau1",
     "peak_tau2",
+    "tau1_min",
+    "tau1_max",
+    "tau2_min",
+    "tau2_max",
     "peak_friction_demand",
     "time_friction_exceeded",
     "min_F_n",
@@ -97,6 +101,8 @@ def _initial_metrics(n: int) -> np.ndarray:
     m[:, M["last_entry_case1"]] = np.nan
     m[:, M["last_exit_case1"]] = np.nan
     m[:, M["min_F_n"]] = np.inf
+    m[:, [M["tau1_min"], M["tau2_min"]]] = np.inf
+    m[:, [M["tau1_max"], M["tau2_max"]]] = -np.inf
     m[:, M["theta_min"]] = np.inf
     m[:, M["theta_max"]] = -np.inf
     return m
@@ -169,10 +175,11 @@ class FallMonitor(BatchedSystem):
             with np.errstate(invalid="ignore"):
                 reason = np.where(live, fall_reason(x, contact, body, criteria), 0.0)
                 falls = reason > 0
+                # The sample that shows the fall still counts in the extremes (min F_n of a lift-off is <= 0).
+                self._accumulate(m, live, t, x, contact, com_x, tau, case, theta_des, body)
                 m[falls, M["fallen"]] = 1.0
                 m[falls, M["fall_reason"]] = reason[falls]
                 m[falls, M["fall_time"]] = t
-                self._accumulate(m, live & ~falls, t, x, contact, com_x, tau, case, theta_des, body)
             discrete_state.get_mutable_vector(self._metrics).SetFromVector(m.reshape(-1))
             discrete_state.get_mutable_vector(self._fallen).SetFromVector(m[:, M["fallen"]])
 
@@ -200,6 +207,9 @@ class FallMonitor(BatchedSystem):
         m[k, M["prev_case"]] = case[k]
         m[k, M["peak_tau1"]] = np.maximum(m[k, M["peak_tau1"]], np.abs(tau[k, 0]))
         m[k, M["peak_tau2"]] = np.maximum(m[k, M["peak_tau2"]], np.abs(tau[k, 1]))
+        for j, name in ((0, "tau1"), (1, "tau2")):
+            m[k, M[f"{name}_min"]] = np.minimum(m[k, M[f"{name}_min"]], tau[k, j])
+            m[k, M[f"{name}_max"]] = np.maximum(m[k, M[f"{name}_max"]], tau[k, j])
         demand = contact[:, 2]
         m[k, M["peak_friction_demand"]] = np.maximum(m[k, M["peak_friction_demand"]], demand[k])
         m[k & (demand > body.mu), M["time_friction_exceeded"]] += h

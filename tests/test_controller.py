@@ -203,6 +203,10 @@ def test_flat_ground_baseline_fails_where_the_switched_controller_does_not():
     ).run(x0)
     switched = BatchSimulator(body=P, batch_size=1, horizon=5.0).run(x0)
     assert flat.metrics["fallen"].iloc[0]
+    # It falls by lifting off the log, and the sample that shows it is in the extremes.
+    assert flat.metrics["fall_reason"].iloc[0] == "lift_off"
+    assert flat.metrics["min_F_n"].iloc[0] <= 0
+    assert np.isnan(flat.metrics["window_max_com_x"].iloc[0])
     assert switched.metrics["stabilized"].iloc[0]
 
 
