@@ -17,12 +17,116 @@ class UsageError(Exception):
     """Bad input from the user: printed as one line, exit status 2, no traceback."""
 
 
-def _cmd_simulate(args: argparse.Namespace) -> int:
-    from logbalance.plants.open_loop import simulate_open_loop_to_csv
+def _cmd_report(args: argparse.Namespace) -> int:
+    from logbalance.reports.report import write_report
 
-    path = simulate_open_loop_to_csv(com_x0=args.com_x0, duration=args.duration, out=args.out)
-    print(f"wrote {path}")
+    files = write_report(args.dir, args.out, scenario=args.scenario)
+    print(f"wrote {files.markdown} and {files.html}")
     return 0
+
+
+def _trajectory(path: str, scenario: int | None):
+    """The trajectory of ``scenario`` (default: the first) from an MCAP log, and the body it ran with."""
+    from pathlib import Path
+
+    from logbalance.plants.body_params import BodyParams
+    from logbalance.reports.mcap_log import read_mcap
+
+    if not Path(path).is_file():
+        raise UsageError(f"{path}: no such MCAP log (run a study that records trajectories)")
+    frames = read_mcap(path)
+    chosen = (
+        frames[0]
+        if scenario is None
+        else next((f for f in frames if f.attrs.get("scenario") == scenario), None)
+    )
+    if chosen is None:
+        known = ", ".join(str(f.attrs.get("scenario")) for f in frames)
+        raise UsageError(f"{path}: scenario {scenario} is not in the log (it holds {known})")
+    return chosen, BodyParams(**chosen.attrs.get("body", {}))
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from logbalance.reports.animation import animate_html
+
+    trajectory, body = _trajectory(str(Path(args.dir) / "trajectories.mcap"), args.scenario)
+    out = Path(args.out or Path(args.dir) / f"animation_{trajectory.attrs.get('scenario', 0)}.html")
+    animate_html(trajectory, body, out)
+    print(f"wrote {out}")
+    return 0
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from logbalance.reports.mcap_log import replay
+
+    if not Path(args.file).is_file():
+        raise UsageError(f"{args.file}: no such MCAP log")
+    out = Path(args.out or Path(args.file).with_suffix(".png"))
+    replay(args.file, out, scenario=args.scenario)
+    print(f"wrote {out}")
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from logbalance.studies.executors import DaskExecutor, LocalExecutor, SerialExecutor
+    from logbalance.studies.runner import run_study
+    from logbalance.studies.spec import load_spec
+
+    if args.executor == "dask" and not args.scheduler:
+        raise UsageError("--executor dask needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
+    if args.scheduler and args.executor != "dask":
+        raise UsageError("--scheduler goes with --executor dask")
+    if args.workers is not None and args.executor != "local":
+        raise UsageError("--workers sets the local executor's processes; a Dask cluster has its own")
+    # The spec is refused before any worker starts.
+    spec = load_spec(args.spec, chunk_size=args.chunk_size)
+    if args.executor == "dask":
+        executor = DaskExecutor(args.scheduler)
+    elif args.executor == "serial":
+        executor = SerialExecutor()
+    else:
+        executor = LocalExecutor(args.workers)
+    try:
+        with executor:
+            outcome = run_study(spec, args.out, executor=executor, force=args.force, progress=not args.quiet)
+    except KeyboardInterrupt:
+        print(
+            f"logbalance run: interrupted; finished chunks are kept in {args.out}: rerun to resume",
+            file=sys.stderr,
+        )
+        return 130
+    print(outcome.summary())
+    # Error rows are in the results, but a caller (CI, a script) should not take the study as clean.
+    return 1 if outcome.counts["errors"] else 0
+
+
+def _add_run_parser(sub: argparse._SubParsersAction) -> None:
+    run = sub.add_parser(
+        "run",
+        help="run a study spec (TOML) into a results directory; resumes an interrupted run",
+        description="Run the scenarios of a study spec in chunks and write DIR/results.parquet and "
+        "DIR/manifest.json. Rerunning on the same DIR resumes, skipping finished chunks.",
+    )
+    run.add_argument(
+        "spec", metavar="SPEC", help="the study spec, a TOML file (e.g. studies/quickstart.toml)"
+    )
+    run.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
+    run.add_argument("--chunk-size", type=int, metavar="N", help="scenarios per chunk (default: the spec's)")
+    run.add_argument(
+        "--executor",
+        choices=("local", "dask", "serial"),
+        default="local",
+        help="where chunks run (default local)",
+    )
+    run.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: every CPU)")
+    run.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address, with --executor dask")
+    run.add_argument("--force", action="store_true", help="discard the results of a different study in DIR")
+    run.add_argument("--quiet", action="store_true", help="no progress output")
+    run.set_defaults(func=_cmd_run)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -33,11 +137,25 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"logbalance {logbalance.__version__}")
     sub = parser.add_subparsers(dest="verb", metavar="VERB")
 
-    sim = sub.add_parser("simulate", help="simulate the plant alone from a lean and write a CSV")
-    sim.add_argument("--com-x0", type=float, default=0.005, help="initial COM_x [m] (default 0.005)")
-    sim.add_argument("--duration", type=float, default=1.0, help="simulated time [s] (default 1)")
-    sim.add_argument("--out", default="open_loop.csv", help="output CSV path")
-    sim.set_defaults(func=_cmd_simulate)
+    _add_run_parser(sub)
+
+    report = sub.add_parser("report", help="write report.md and report.html for a study directory")
+    report.add_argument("dir", metavar="DIR", help="a study directory written by `logbalance run`")
+    report.add_argument("--out", metavar="OUT", help="where to write the report (default: DIR)")
+    report.add_argument("--scenario", type=int, help="scenario id for the trajectory figure")
+    report.set_defaults(func=_cmd_report)
+
+    animate = sub.add_parser("animate", help="write a self-contained HTML animation of a recorded scenario")
+    animate.add_argument("dir", metavar="DIR", help="a study directory with trajectories.mcap")
+    animate.add_argument("--scenario", type=int, help="scenario id (default: the first recorded)")
+    animate.add_argument("--out", metavar="FILE.html", help="output file (default: DIR/animation_ID.html)")
+    animate.set_defaults(func=_cmd_animate)
+
+    replay = sub.add_parser("replay", help="re-plot a run from an MCAP log alone")
+    replay.add_argument("file", metavar="FILE.mcap")
+    replay.add_argument("--scenario", type=int, help="scenario id (default: the first in the log)")
+    replay.add_argument("--out", metavar="FILE.png", help="output figure (default: FILE.png)")
+    replay.set_defaults(func=_cmd_replay)
     return parser
 
 

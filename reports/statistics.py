@@ -105,8 +105,8 @@ def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> Pr
     denominator = 1 + z * z / n
     center = (p + z * z / (2 * n)) / denominator
     half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denominator
-    # Clip rounding only: the exact bounds are 0 at k = 0 and 1 at k = n.
-    return Proportion(k, n, p, max(0.0, center - half), min(1.0, center + half), confidence)
+    # Clip rounding only: the exact interval contains p, and is [0, .] at k = 0 and [., 1] at k = n.
+    return Proportion(k, n, p, min(p, max(0.0, center - half)), max(p, min(1.0, center + half)), confidence)
 
 
 def usable(df: pd.DataFrame) -> pd.DataFrame:

@@ -24,7 +24,7 @@ import numpy as np
 
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_limits import JointRanges
-from logbalance.systems.batched import BatchedSystem
+from logbalance.systems.batched import BatchedSystem, apply_gain
 
 FALL_REASONS = (
     "",
@@ -93,6 +93,14 @@ class FallCriteria:
     max_rate: float = 50.0
     singular_margin: float = 0.01
 
+    def __post_init__(self) -> None:
+        if self.joint_ranges is not None and not isinstance(self.joint_ranges, JointRanges):
+            raise TypeError("FallCriteria.joint_ranges must be a JointRanges or None")
+        for name in ("max_rate", "singular_margin"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+                raise ValueError(f"FallCriteria.{name} = {value!r}: must be a number > 0")
+
 
 def _initial_metrics(n: int) -> np.ndarray:
     m = np.zeros((n, len(METRICS)))
@@ -116,7 +124,7 @@ def fall_reason(x: np.ndarray, contact: np.ndarray, body: BodyParams, criteria: 
         a, ub = criteria.joint_ranges.linear_bounds()
         # Rows 2-5: dorsiflexion, plantarflexion, hip extension, hip flexion (rows 0-1, the foot
         # tilt, bound the controller's target, not the body).
-        joints = x[:, :3] @ a[2:].T > ub[2:]
+        joints = apply_gain(a[2:], x[:, :3]) > ub[2:]
     f_n, s = contact[:, 0], contact[:, 3]
     finite = np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(contact), axis=1)
     rate = np.max(np.abs(x[:, 3:]), axis=1)

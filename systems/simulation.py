@@ -80,6 +80,14 @@ class StabilizationCriterion:
     beta_band: float | None = None
     settled: float = 1e-3
 
+    def __post_init__(self) -> None:
+        for name in ("window", "com_band", "beta_band", "settled"):
+            value = getattr(self, name)
+            if value is None and name in ("com_band", "beta_band"):
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+                raise ValueError(f"StabilizationCriterion.{name} = {value!r}: must be a number > 0")
+
 
 @dataclass
 class BatchResult:
@@ -177,11 +185,14 @@ class BatchSimulator:
         if rows:
             period = h if record_period is None else record_period
             steps = max(1, round(period / h))
-            times = np.arange(0, round(self.horizon / h) + 1, steps) * h
-            for t in times:
+            # Stop short of the horizon: a second AdvanceTo(horizon) would process the sample at the
+            # horizon, so recording would change the metrics.
+            for t in np.arange(0, round(self.horizon / h), steps) * h:
                 simulator.AdvanceTo(float(t))
                 self._record(context, rows, trajectories)
         simulator.AdvanceTo(self.horizon)
+        if rows:
+            self._record(context, rows, trajectories)
         metrics = self.monitor.metrics(self.monitor.GetMyContextFromRoot(context))[:n]
         final = context.get_continuous_state_vector().CopyToVector().reshape(big_n, 6)[:n]
         table = self._table(metrics, final)

@@ -404,3 +404,12 @@ def test_report_compares_the_stabilizable_range_with_the_papers(tmp_path):
     assert "lower edge between -7 and -6 cm" in row and "upper edge between 8 and 9 cm" in row
     assert "lower edge reaches the paper's -5 cm" in row and "upper edge short of the paper's 9.6 cm" in row
     assert "not in this study: the results table has no column `fallen`" in md
+
+
+@pytest.mark.parametrize("trials", [1, 3, 7, 28, 1000])
+def test_wilson_interval_contains_the_rate_even_at_zero_and_all(trials):
+    from logbalance.reports.statistics import wilson_interval
+
+    for k in (0, trials):
+        w = wilson_interval(k, trials)
+        assert w.low <= k / trials <= w.high

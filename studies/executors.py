@@ -1,0 +1,267 @@
+"""Where chunks run: in this process, in local worker processes, or on a Dask cluster.
+
+An executor takes a task function, one payload (the study spec) and the
+chunks, and yields one Outcome per chunk as chunks finish, in any order.
+Tasks take specs and return plain data (Drake objects do not pickle), and a
+worker keeps its simulators between tasks (a Diagram holding a Python system
+is never freed), so a worker process lives for the whole study.
+
+Every executor retries a failed chunk once; a chunk that fails twice comes
+back as an Outcome with its error, never silently dropped. A worker process
+that dies breaks a local pool for every chunk in flight, so those chunks are
+retried one at a time, each alone in a fresh process, and only a chunk that
+kills its worker on its own is recorded as failed.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from typing import Any
+
+#: Executor names of the command line.
+EXECUTORS = ("local", "dask", "serial")
+
+
+@dataclass
+class Outcome:
+    """A chunk's end: its result, or (result None) the error of its last attempt.
+
+    Attributes
+    ----------
+    item : Any
+        The chunk as submitted.
+    result : Any or None
+        What the task returned.
+    error : str
+        "" on success; else what went wrong, one line.
+    attempts : int
+        1 or 2.
+    """
+
+    item: Any
+    result: Any | None
+    error: str
+    attempts: int
+
+
+def describe(err: BaseException) -> str:
+    """One line for an error: a dead worker said as such, else "Type: message"."""
+    if isinstance(err, BrokenProcessPool):
+        return "the worker process died (killed, out of memory, or crashed in native code)"
+    text = str(err).strip().splitlines()
+    return f"{type(err).__name__}: {text[0] if text else ''}".rstrip(": ")
+
+
+def available_cpus() -> int:
+    """CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+class SerialExecutor:
+    """Runs chunks one after another in this process (for debugging and the benchmarks)."""
+
+    name = "serial"
+    workers = 1
+
+    def __enter__(self) -> SerialExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+    def run(self, task: Callable[[Any, Any], Any], payload: Any, items: Iterable[Any]) -> Iterator[Outcome]:
+        """Yield the Outcome of task(payload, item) for each item, retrying a failure once."""
+        for item in items:
+            for attempt in (1, 2):
+                try:
+                    outcome = Outcome(item, task(payload, item), "", attempt)
+                    break
+                except Exception as err:  # a failed chunk is retried, then recorded, never raised
+                    outcome = Outcome(item, None, describe(err), attempt)
+            yield outcome
+
+
+class LocalExecutor:
+    """Worker processes on this machine (concurrent.futures, spawn or forkserver start).
+
+    Parameters
+    ----------
+    workers : int, optional
+        Worker processes, >= 1; default: the CPUs available.
+    start_method : str
+        "spawn" (default) or "forkserver". Not "fork": a forked child of a
+        process with Drake and BLAS threads is not safe.
+    """
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None, start_method: str = "spawn"):
+        self.workers = available_cpus() if workers is None else workers
+        if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
+            raise ValueError(f"workers = {workers!r}: must be an integer >= 1")
+        if start_method not in ("spawn", "forkserver"):
+            raise ValueError(f"start_method = {start_method!r}: must be spawn or forkserver")
+        self._context = multiprocessing.get_context(start_method)
+
+    def __enter__(self) -> LocalExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Nothing held between runs: each run's pool is shut down when it ends."""
+
+    def run(self, task: Callable[[Any, Any], Any], payload: Any, items: Iterable[Any]) -> Iterator[Outcome]:
+        """Yield an Outcome per item as items finish on the worker processes."""
+        pending = deque(items)
+        while pending:
+            suspects = yield from self._pass(task, payload, pending)
+            for item, attempts in suspects:
+                yield self._alone(task, payload, item, attempts + 1)
+
+    def _pass(self, task, payload, pending: deque) -> Iterator[Outcome]:
+        """Run items from ``pending`` until none is left or the pool breaks; return those in flight then.
+
+        The returned items, with their attempts so far, are to be retried alone.
+        """
+        pool = ProcessPoolExecutor(self.workers, mp_context=self._context)
+        # At most one item per worker in flight: when a worker dies, the items it may have
+        # killed are exactly those running, and a finished item is written before more start.
+        running: dict[Future, tuple[Any, int]] = {}
+        suspects: list[tuple[Any, int]] = []
+        broken = False
+
+        def submit(item: Any, attempt: int) -> bool:
+            try:
+                running[pool.submit(task, payload, item)] = (item, attempt)
+                return True
+            except BrokenProcessPool:  # a worker died since the last look
+                return False
+
+        try:
+            while (pending and not broken) or running:
+                while not broken and pending and len(running) < self.workers:
+                    item = pending.popleft()
+                    if not submit(item, 1):
+                        pending.appendleft(item)
+                        broken = True
+                if not running:
+                    break
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                for future in done:
+                    item, attempt = running.pop(future)
+                    try:
+                        result = future.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        suspects.append((item, attempt))
+                        continue
+                    except Exception as err:  # the task raised: the worker lives, so retry it in place
+                        if attempt > 1:
+                            yield Outcome(item, None, describe(err), attempt)
+                        elif broken or not submit(item, 2):
+                            broken = True
+                            suspects.append((item, attempt))
+                        continue
+                    yield Outcome(item, result, "", attempt)
+        except BaseException:  # interrupted, or the consumer failed: do not wait for running chunks
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+        return suspects
+
+    def _alone(self, task, payload, item, attempt: int) -> Outcome:
+        """The last attempt of an item that was in flight when a worker died, in a process of its own."""
+        with ProcessPoolExecutor(1, mp_context=self._context) as pool:
+            try:
+                return Outcome(item, pool.submit(task, payload, item).result(), "", attempt)
+            except Exception as err:  # recorded as the chunk's error, not raised
+                return Outcome(item, None, describe(err), attempt)
+
+
+class DaskExecutor:
+    """Chunks as tasks on a Dask cluster (dask.distributed).
+
+    Parameters
+    ----------
+    scheduler : str or distributed.Client
+        The scheduler's address (e.g. "tcp://127.0.0.1:8786"), or a connected client.
+
+    The workers need logbalance installed. Run them with one thread each
+    (``dask worker --nthreads 1``): a simulator is pure Python stepping and
+    holds the GIL, and each process keeps its own simulators. A worker that
+    dies is handled by Dask first (it reschedules the task, up to its
+    allowed-failures); a task that still fails is resubmitted once more here.
+    """
+
+    name = "dask"
+
+    def __init__(self, scheduler: Any):
+        from distributed import Client
+
+        self._own = not isinstance(scheduler, Client)
+        self.client = Client(scheduler, set_as_default=False) if self._own else scheduler
+        self.address = self.client.scheduler.address
+
+    @property
+    def workers(self) -> int:
+        """Threads across the cluster's workers now."""
+        info = self.client.scheduler_info()
+        return sum(w.get("nthreads", 1) for w in info.get("workers", {}).values()) or 1
+
+    def __enter__(self) -> DaskExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Disconnect, if this executor made the client."""
+        if self._own:
+            self.client.close()
+
+    def run(self, task: Callable[[Any, Any], Any], payload: Any, items: Iterable[Any]) -> Iterator[Outcome]:
+        """Yield an Outcome per item as the cluster finishes them."""
+        from distributed import as_completed
+
+        token = os.urandom(4).hex()
+        shared = self.client.scatter(payload, broadcast=True)
+
+        def submit(item: Any, attempt: int) -> Future:
+            key = f"logbalance-chunk-{getattr(item, 'index', id(item))}-{attempt}-{token}"
+            return self.client.submit(task, shared, item, key=key, pure=False, retries=0)
+
+        futures = {submit(item, 1): (item, 1) for item in items}
+        completed = as_completed(list(futures), loop=self.client.loop)
+        try:
+            for future in completed:
+                item, attempt = futures.pop(future)
+                try:
+                    result = future.result()
+                except Exception as err:  # KilledWorker, or the task raised
+                    if attempt == 1:
+                        retry = submit(item, 2)
+                        futures[retry] = (item, 2)
+                        completed.add(retry)
+                    else:
+                        yield Outcome(item, None, describe(err), attempt)
+                    continue
+                finally:
+                    future.release()
+                yield Outcome(item, result, "", attempt)
+        finally:
+            if futures:
+                self.client.cancel(list(futures))
