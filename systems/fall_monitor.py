@@ -98,8 +98,10 @@ class FallCriteria:
             raise TypeError("FallCriteria.joint_ranges must be a JointRanges or None")
         for name in ("max_rate", "singular_margin"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
-                raise ValueError(f"FallCriteria.{name} = {value!r}: must be a number > 0")
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"FallCriteria.{name} = {value!r}: must be a number")
+            if not value > 0:
+                raise ValueError(f"FallCriteria.{name} = {value!r}: must be > 0")
 
 
 def _initial_metrics(n: int) -> np.ndarray:

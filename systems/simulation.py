@@ -85,8 +85,10 @@ class StabilizationCriterion:
             value = getattr(self, name)
             if value is None and name in ("com_band", "beta_band"):
                 continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
-                raise ValueError(f"StabilizationCriterion.{name} = {value!r}: must be a number > 0")
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"StabilizationCriterion.{name} = {value!r}: must be a number")
+            if not value > 0:
+                raise ValueError(f"StabilizationCriterion.{name} = {value!r}: must be > 0")
 
 
 @dataclass
