@@ -100,6 +100,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         )
         return 130
     print(outcome.summary())
+    if args.record:
+        from logbalance.studies.recording import record_outcomes
+
+        path = record_outcomes(spec, args.out, args.record)
+        print(f"recorded the first {args.record} stabilized and fallen scenarios into {path}")
     # Error rows are in the results, but a caller (CI, a script) should not take the study as clean.
     return 1 if outcome.counts["errors"] else 0
 
@@ -126,6 +131,12 @@ def _add_run_parser(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address, with --executor dask")
     run.add_argument("--force", action="store_true", help="discard the results of a different study in DIR")
     run.add_argument("--quiet", action="store_true", help="no progress output")
+    run.add_argument(
+        "--record",
+        type=int,
+        metavar="N",
+        help="also log the trajectories of the first N stabilized and the first N fallen scenarios (MCAP)",
+    )
     run.set_defaults(func=_cmd_run)
 
 

@@ -1,0 +1,64 @@
+"""Trajectories of chosen outcomes: ``logbalance run SPEC --out DIR --record N``.
+
+After a study has run, the first N stabilized and the first N fallen scenarios
+(by scenario id) are simulated again, recording, and written with the
+trajectories the spec itself asked for into DIR/trajectories.mcap. A scenario
+is fully determined by the spec and its id, and its numbers do not depend on
+its batch, so the rerun is the same run.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from logbalance.studies.runner import MIN_BATCH_SIZE, Chunk, plan_chunks, scenario_inputs, simulator_for
+from logbalance.studies.spec import StudySpec
+
+
+def chosen_scenarios(results: pd.DataFrame, n: int) -> list[int]:
+    """Ids of the first n stabilized and the first n fallen scenarios, ascending."""
+    ordered = results.sort_values("scenario")
+    stabilized = ordered.loc[ordered["stabilized"].astype(bool), "scenario"].head(n)
+    fallen = ordered.loc[ordered["fallen"].fillna(False).astype(bool), "scenario"].head(n)
+    return sorted({int(i) for i in (*stabilized, *fallen)})
+
+
+def record_outcomes(spec: StudySpec, out: str | Path, n: int) -> Path | None:
+    """Record the trajectories of chosen_scenarios(DIR/results.parquet, n) into DIR/trajectories.mcap.
+
+    Returns the log's path, or None when no scenario qualifies.
+    """
+    from logbalance.reports.mcap_log import read_mcap, write_mcap
+
+    if n < 1:
+        raise ValueError(f"--record {n}: must be at least 1")
+    out = Path(out)
+    wanted = set(chosen_scenarios(pd.read_parquet(out / "results.parquet"), n))
+    if not wanted:
+        return None
+    frames, bodies = {}, set()
+    for chunk in plan_chunks(spec):
+        ids = tuple(i for i in chunk.scenarios if i in wanted)
+        if not ids:
+            continue
+        sub = Chunk(index=chunk.index, scenarios=ids, batch_size=max(MIN_BATCH_SIZE, len(ids)))
+        inputs = scenario_inputs(spec, sub)
+        sim, lock = simulator_for(inputs.parameters, sub.batch_size, spec.max_kicks)
+        with lock:
+            run = sim.run(inputs.x0, inputs.kicks, record=range(len(ids)), record_period=spec.record.period)
+        for k, scenario in enumerate(ids):
+            run.trajectories[k].attrs["scenario"] = scenario
+            frames[scenario] = run.trajectories[k]
+        bodies.add(inputs.parameters.body)
+    if len(bodies) > 1:
+        raise ValueError(
+            "--record: the chosen scenarios ran with different bodies; one MCAP log holds one body"
+        )
+    (body,) = bodies
+    path = out / "trajectories.mcap"
+    if path.is_file():  # keep what the spec recorded
+        for frame in read_mcap(path):
+            frames.setdefault(int(frame.attrs["scenario"]), frame)
+    return write_mcap(path, [frames[i] for i in sorted(frames)], body)

@@ -1,0 +1,35 @@
+"""``logbalance run --record N``: trajectories of the first N stabilized and fallen scenarios."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from logbalance.main import main
+from logbalance.reports.mcap_log import read_mcap
+
+SPEC = """
+name = "record_test"
+seed = 1
+horizon = 2.0
+chunk_size = 4
+[initial]
+family = "rigid_lean"
+com_x = [0.25, 0.0, 0.3, 0.005]
+"""
+
+
+def test_record_logs_the_first_stabilized_and_fallen_runs_as_they_ran(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text(SPEC)
+    out = tmp_path / "out"
+    assert main(["run", str(spec), "--out", str(out), "--quiet", "--workers", "1", "--record", "1"]) == 0
+    results = pd.read_parquet(out / "results.parquet").set_index("scenario")
+    assert list(results["stabilized"]) == [False, True, False, True]
+    frames = {int(f.attrs["scenario"]): f for f in read_mcap(out / "trajectories.mcap")}
+    assert sorted(frames) == [0, 1]  # the first fallen (0) and the first stabilized (1)
+    for i, frame in frames.items():
+        last = frame.iloc[-1]
+        assert last["t"] == 2.0
+        final = [results.loc[i, f"final_{n}"] for n in ("theta", "alpha", "beta")]
+        np.testing.assert_array_equal([last["theta"], last["alpha"], last["beta"]], final)
