@@ -502,3 +502,9 @@ def test_quickstart_runs_end_to_end(tmp_path):
     table = results(out)
     assert len(table) == 28 and (table["error"] == "").all()
     assert (out / "trajectories.mcap").exists()
+
+
+@pytest.mark.parametrize("path", sorted(STUDIES.glob("*.toml")), ids=lambda p: p.name)
+def test_every_shipped_study_spec_loads(path):
+    spec = load_spec(path)
+    assert spec.settings.seed is not None
