@@ -21,12 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.framework import Diagram
-from pydrake.systems.primitives import Linearize
 from scipy.linalg import expm
 
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
-from logbalance.plants.human_on_log import HumanOnLog
+from logbalance.plants.human_on_log import linearize_at_equilibrium
 from logbalance.systems.controller_params import ControllerParams
 from logbalance.systems.switched_controller import build_switched_controller
 
@@ -82,16 +81,7 @@ def sampled_data_stability(
     """Eigenvalues of the loop linearized at the equilibrium with the supervisor in ``case``."""
     eq = dynamics.equilibrium(body)
     h = params.control_period
-    plant = HumanOnLog(body)
-    context = plant.CreateDefaultContext()
-    context.SetContinuousState(eq.state)
-    plant.get_tau_input_port().FixValue(context, eq.tau)
-    lin = Linearize(
-        plant,
-        context,
-        input_port_index=plant.get_tau_input_port().get_index(),
-        output_port_index=plant.GetOutputPort("state").get_index(),
-    )
+    lin = linearize_at_equilibrium(body, output="state")
     phi, gamma = _zoh_discretization(lin.A(), lin.B(), h)
     controller = build_switched_controller(body=body, params=params)
     step = 1e-7

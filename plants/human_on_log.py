@@ -162,3 +162,23 @@ def HumanOnLog_(T):
 
 
 HumanOnLog = HumanOnLog_[None]
+
+
+def linearize_at_equilibrium(params: BodyParams = BodyParams(), output: str = "state"):
+    """Drake's Linearize of HumanOnLog at the equilibrium (tau = tau_eq, no hip force).
+
+    Input: ``tau``; output: the named port. Returns a pydrake LinearSystem.
+    """
+    from pydrake.systems.primitives import Linearize
+
+    plant = HumanOnLog(params)
+    eq = dynamics.equilibrium(params)
+    context = plant.CreateDefaultContext()
+    context.SetContinuousState(eq.state)
+    plant.get_tau_input_port().FixValue(context, eq.tau)
+    return Linearize(
+        plant,
+        context,
+        input_port_index=plant.get_tau_input_port().get_index(),
+        output_port_index=plant.GetOutputPort(output).get_index(),
+    )

@@ -24,11 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.controllers import LinearQuadraticRegulator
-from pydrake.systems.primitives import Linearize
 
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
-from logbalance.plants.human_on_log import HumanOnLog
+from logbalance.plants.human_on_log import linearize_at_equilibrium
 from logbalance.systems.controller_params import ControllerParams
 
 
@@ -72,17 +71,7 @@ def paper_constants(p: BodyParams) -> ReducedConstants:
 
 def linearized_constants(p: BodyParams) -> ReducedConstants:
     """The reduced models' constants from Drake's Linearize of the full plant."""
-    plant = HumanOnLog(p)
-    eq = dynamics.equilibrium(p)
-    context = plant.CreateDefaultContext()
-    context.SetContinuousState(eq.state)
-    plant.get_tau_input_port().FixValue(context, eq.tau)
-    lin = Linearize(
-        plant,
-        context,
-        input_port_index=plant.get_tau_input_port().get_index(),
-        output_port_index=plant.GetOutputPort("com").get_index(),
-    )
+    lin = linearize_at_equilibrium(p, output="com")
     a, b, c = lin.A(), lin.B(), lin.C()
     com_x_ddot = c[2] @ a  # d(COM_x'')/dx: COM_x_dot = c[2] x, so COM_x'' = c[2] (A x + B u)
     c1 = float(c[2] @ b[:, 1])
