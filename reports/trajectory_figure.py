@@ -21,7 +21,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
-from logbalance.reports.mcap_log import atomic_output
+from logbalance.reports.figures import save
 
 #: Background colours of the cases, as in the paper's Figure 4 (Case 1 has none).
 CASE_COLORS = {2: "#f7c6d9", 3: "#c9ebc9"}
@@ -115,11 +115,4 @@ def plot_trajectory(
         )
     if "scenario" in df.attrs:
         fig.suptitle(f"Scenario {df.attrs['scenario']}", fontsize="medium")
-    base = Path(path)
-    written = []
-    for fmt in ("png", "svg"):
-        target = base.with_suffix(f".{fmt}")
-        with atomic_output(target) as tmp:
-            fig.savefig(tmp, format=fmt, dpi=130)
-        written.append(target)
-    return written[0], written[1]
+    return save(fig, path)
