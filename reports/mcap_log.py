@@ -66,6 +66,7 @@ from mcap_protobuf.writer import Writer
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import COM_NAMES, CONTACT_NAMES, STATE_NAMES
 from logbalance.reports import scene
+from logbalance.systems.simulation import TRAJECTORY_COLUMNS  # the producer owns the contract
 
 #: channel name -> (protobuf message name, the DataFrame columns it carries, in order).
 CHANNELS: dict[str, tuple[str, tuple[str, ...]]] = {
@@ -77,19 +78,6 @@ CHANNELS: dict[str, tuple[str, tuple[str, ...]]] = {
     "contact": ("Contact", CONTACT_NAMES),
     "hip_force": ("HipForce", ("hip_force_x", "hip_force_y")),
 }
-#: The trajectory contract: every column, in the simulator's order.
-TRAJECTORY_COLUMNS: tuple[str, ...] = (
-    "t",
-    *STATE_NAMES,
-    *COM_NAMES,
-    "tau1",
-    "tau2",
-    "case",
-    "theta_des",
-    *CONTACT_NAMES,
-    "hip_force_x",
-    "hip_force_y",
-)
 #: Columns stored as integers; all others are doubles.
 INTEGER_COLUMNS = frozenset({"case"})
 SCENE_CHANNEL = "scene"

@@ -26,6 +26,20 @@ from logbalance.systems.fall_monitor import FALL_REASONS, METRICS, FallCriteria,
 
 INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
 
+#: The trajectory contract: every column of a recorded trajectory, in recording order.
+TRAJECTORY_COLUMNS: tuple[str, ...] = (
+    "t",
+    *STATE_NAMES,
+    *COM_NAMES,
+    *CONTACT_NAMES,
+    "tau1",
+    "tau2",
+    "case",
+    "theta_des",
+    "hip_force_x",
+    "hip_force_y",
+)
+
 
 @dataclass(frozen=True)
 class IntegratorParams:
@@ -211,19 +225,7 @@ class BatchSimulator:
 
     @staticmethod
     def _frame(samples: list[np.ndarray], index: int) -> pd.DataFrame:
-        columns = [
-            "t",
-            *STATE_NAMES,
-            *COM_NAMES,
-            *CONTACT_NAMES,
-            "tau1",
-            "tau2",
-            "case",
-            "theta_des",
-            "hip_force_x",
-            "hip_force_y",
-        ]
-        frame = pd.DataFrame(np.array(samples), columns=columns)
+        frame = pd.DataFrame(np.array(samples), columns=list(TRAJECTORY_COLUMNS))
         frame["case"] = frame["case"].astype(int)
         frame.attrs["scenario"] = index
         return frame
