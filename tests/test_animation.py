@@ -203,6 +203,7 @@ def test_scene_graph_poses_put_the_masses_where_the_plant_does():
 
 
 @pytest.mark.skipif(chromium_path() is None, reason="chromium is not installed")
+@pytest.mark.slow  # an external headless browser: it hung 120 s here on 2026-12-13, after passing in 3.6 s
 def test_chromium_draws_the_figure_on_the_log(animation, tmp_path):
     html_path, _ = animation
     png = render_html(html_path, tmp_path / "shot.png", window_size=(800, 600))
