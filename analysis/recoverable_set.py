@@ -1,8 +1,9 @@
 """The physically recoverable set of leans, by trajectory optimization.
 
-For a start state x0 (a rigid lean about the ankle, ``initial_state_for_com_x``)
-the question is whether SOME torque history within human limits brings the
-body back to the equilibrium of ``plants.dynamics`` at rest. It is answered by
+For a start state x0 (a rigid lean about the ankle at rest,
+``plants.initial_conditions.rigid_lean``, the family of the IC sweep) the
+question is whether SOME torque history within human limits brings the body
+back to the equilibrium of ``plants.dynamics`` at rest. It is answered by
 direct collocation: a MathematicalProgram over knots and segment midpoints,
 solved by SNOPT (or Ipopt), both shipped with pydrake.
 
@@ -57,6 +58,7 @@ from logbalance.plants import dynamics
 from logbalance.plants import rolling_contact as rc
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_limits import HUMAN, JointRanges, TorqueLimits, joint_range_violation
+from logbalance.plants.initial_conditions import rigid_lean
 
 _NO_HIP_FORCE = np.zeros(2)
 #: Unit of the program's acceleration variables [rad/s^2]: near-edge recoveries reach tens.
@@ -66,51 +68,6 @@ ACCEL_SCALE = 10.0
 #: guesses miss), then states interpolated linearly to the equilibrium with the
 #: equilibrium torques, then with zero torques.
 GUESSES = ("neighbour", "linear_equilibrium_torque", "linear_zero_torque")
-
-
-# --------------------------------------------------------------- initial states
-
-
-def initial_state_for_com_x(com_x: float, body: BodyParams = BodyParams()) -> np.ndarray:
-    """A rigid lean about the ankle, at rest, whose COM_x is com_x [m].
-
-    The foot is level (theta = 0), the hip angle eta = beta - alpha keeps its
-    equilibrium value beta0 - alpha_eq, the rates are zero, and the leg angle
-    alpha is solved from ``dynamics.com`` by bisection (COM_x falls
-    monotonically as alpha grows while the leg and torso are within 90 deg of
-    upright).
-
-    Parameters
-    ----------
-    com_x : float
-        Horizontal position of the centre of mass [m], world frame; the
-        contact (top of the log) is at x = 0, positive is forward.
-    body : BodyParams
-        The body.
-
-    Returns
-    -------
-    numpy.ndarray, shape (6,)
-        [theta, alpha, beta, theta_dot, alpha_dot, beta_dot] [rad, rad/s].
-    """
-    eq = dynamics.equilibrium(body)
-    eta = eq.state[2] - eq.state[1]
-
-    def com_x_of(alpha: float) -> float:
-        return float(dynamics.com(np.array([0.0, alpha, alpha + eta]), np.zeros(3), body)[0])
-
-    # COM_x decreases on this bracket (both links within pi/2 of vertical).
-    lo, hi = max(-math.pi / 2, -math.pi / 2 - eta), min(math.pi / 2, math.pi / 2 - eta)
-    if not com_x_of(hi) <= com_x <= com_x_of(lo):
-        raise ValueError(
-            f"com_x = {com_x!r} m: a rigid lean about the ankle reaches only "
-            f"[{com_x_of(hi):.3f}, {com_x_of(lo):.3f}] m"
-        )
-    while hi - lo > 1e-15:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if com_x_of(mid) > com_x else (lo, mid)
-    alpha = 0.5 * (lo + hi)
-    return np.array([0.0, alpha, alpha + eta, 0.0, 0.0, 0.0])
 
 
 # --------------------------------------------------------------- results
@@ -529,7 +486,7 @@ def find_recovery(
     Parameters
     ----------
     com_x0 : float
-        COM_x at t = 0 [m] of the lean (``initial_state_for_com_x``).
+        COM_x at t = 0 [m] of the lean (``plants.initial_conditions.rigid_lean``).
     body, limits, ranges
         The body, the torque limits and the joint ranges (with the foot tilt).
     horizon : float
@@ -575,7 +532,7 @@ def find_recovery(
             f"JointRanges.foot_tilt_max = {ranges.foot_tilt_max!r} rad reaches the edge of the foot "
             f"or the singular foot angle l0 / r = {body.theta_singular!r} rad"
         )
-    x0 = initial_state_for_com_x(com_x0, body)
+    x0 = rigid_lean(com_x0, body)
     common = dict(com_x0=float(com_x0), horizon=float(horizon))
     eq = dynamics.equilibrium(body)
     if not limits.admits(eq.tau):

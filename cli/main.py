@@ -20,7 +20,7 @@ class UsageError(Exception):
 def _cmd_report(args: argparse.Namespace) -> int:
     from logbalance.reports.report import write_report
 
-    files = write_report(args.dir, args.out, scenario=args.scenario)
+    files = write_report(args.dir, args.out, scenario=args.scenario, recoverable_dir=args.recoverable)
     print(f"wrote {files.markdown} and {files.html}")
     return 0
 
@@ -154,6 +154,11 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("dir", metavar="DIR", help="a study directory written by `logbalance run`")
     report.add_argument("--out", metavar="OUT", help="where to write the report (default: DIR)")
     report.add_argument("--scenario", type=int, help="scenario id for the trajectory figure")
+    report.add_argument(
+        "--recoverable",
+        metavar="RDIR",
+        help="a recoverable-set study directory: draw the IC sweeps' ranges inside its recoverable ranges",
+    )
     report.set_defaults(func=_cmd_report)
 
     animate = sub.add_parser("animate", help="write a self-contained HTML animation of a recorded scenario")

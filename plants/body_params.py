@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+from logbalance.plants.validation import check_fields
+
 
 @dataclass(frozen=True)
 class BodyParams:
@@ -65,15 +67,8 @@ class BodyParams:
     mu: float = 0.6
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise TypeError(f"BodyParams.{f.name} = {value!r}: must be a real number")
-            if not math.isfinite(value):
-                raise ValueError(f"BodyParams.{f.name} = {value!r}: must be finite")
-        for name in ("r", "l0", "l1", "l2", "m0", "m1", "m2", "g", "mu"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"BodyParams.{name} = {getattr(self, name)!r}: must be > 0")
+        check_fields(self, *(f.name for f in fields(self)), bound="any")
+        check_fields(self, "r", "l0", "l1", "l2", "m0", "m1", "m2", "g", "mu")
         if not -math.pi / 2 < self.beta0 < math.pi / 2:
             raise ValueError(f"BodyParams.beta0 = {self.beta0!r}: must lie in (-pi/2, pi/2)")
         if self.heel < 0:

@@ -29,6 +29,8 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 from numpy.typing import ArrayLike
 
+from logbalance.plants.validation import check_real
+
 #: Names of the joint-range limits, in the order ``joint_range_violation`` checks them.
 JOINT_LIMIT_NAMES = (
     "foot_tilt_max",
@@ -37,14 +39,6 @@ JOINT_LIMIT_NAMES = (
     "hip_extension_max",
     "hip_flexion_max",
 )
-
-
-def _check_real(owner: str, name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TypeError(f"{owner}.{name} = {value!r}: must be a real number")
-    if not math.isfinite(value):
-        raise ValueError(f"{owner}.{name} = {value!r}: must be finite")
-    return float(value)
 
 
 @dataclass(frozen=True)
@@ -84,7 +78,7 @@ class JointRanges:
     def __post_init__(self) -> None:
         upper = {"hip_extension_max": math.pi, "hip_flexion_max": math.pi}
         for f in fields(self):
-            value = _check_real("JointRanges", f.name, getattr(self, f.name))
+            value = check_real("JointRanges", f.name, getattr(self, f.name))
             top = upper.get(f.name, math.pi / 2)
             if not 0.0 < value < top:
                 raise ValueError(f"JointRanges.{f.name} = {value!r}: must lie in (0, {top:.6g}) rad")
@@ -182,15 +176,15 @@ class TorqueLimits:
 
     def __post_init__(self) -> None:
         for name in ("tau1_max", "tau2_max"):
-            if _check_real("TorqueLimits", name, getattr(self, name)) <= 0:
+            if check_real("TorqueLimits", name, getattr(self, name)) <= 0:
                 raise ValueError(f"TorqueLimits.{name} = {getattr(self, name)!r}: must be > 0")
         for name in ("tau1_min", "tau2_min"):
             value = getattr(self, name)
-            if value is not None and _check_real("TorqueLimits", name, value) >= 0:
+            if value is not None and check_real("TorqueLimits", name, value) >= 0:
                 raise ValueError(f"TorqueLimits.{name} = {value!r}: must be < 0 (or None for -max)")
         for name in ("tau1_rate_max", "tau2_rate_max"):
             value = getattr(self, name)
-            if value is not None and _check_real("TorqueLimits", name, value) <= 0:
+            if value is not None and check_real("TorqueLimits", name, value) <= 0:
                 raise ValueError(f"TorqueLimits.{name} = {value!r}: must be > 0 (or None for unbounded)")
 
     @property
@@ -220,7 +214,7 @@ class TorqueLimits:
 
     def scaled(self, factor: float) -> TorqueLimits:
         """The same limits with every torque and rate bound multiplied by factor > 0."""
-        if _check_real("TorqueLimits.scaled", "factor", factor) <= 0:
+        if check_real("TorqueLimits.scaled", "factor", factor) <= 0:
             raise ValueError(f"TorqueLimits.scaled: factor = {factor!r}: must be > 0")
         values = {f.name: getattr(self, f.name) for f in fields(self)}
         return replace(self, **{k: None if v is None else v * factor for k, v in values.items()})

@@ -35,30 +35,34 @@ def rigid_lean(com_x: float, p: BodyParams) -> np.ndarray:
 
 
 def foot_roll(com_x: float, p: BodyParams) -> np.ndarray:
-    """The equilibrium posture rolled on the log by the foot angle that gives COM_x [m].
+    """The equilibrium posture rolled rigidly with the foot on the log until COM_x [m] has the given value.
 
-    Leg and torso angles at their equilibrium values, zero velocity; theta is
-    found by bisection on [-pi/6, pi/6] (COM_x moves monotonically with theta
-    there for the paper's body).
+    The whole body turns with the foot: theta, alpha and beta (absolute
+    angles) all change by the same roll angle phi from the equilibrium, and
+    the foot rolls without slipping, so the contact moves to x = -r sin(phi).
+    Zero velocity. COM_x falls monotonically with phi (by about L - r per
+    radian, L the COM's height), so phi is found by bisection on
+    [-pi/6, pi/6], the foot's tilt bound.
+
+    (Rolling the foot alone under a fixed leg and torso would not do: the
+    ankle then rises on both sides and COM_x >= 0 for every theta.)
     """
     eq = dynamics.equilibrium(p)
 
-    def com_of(theta: float) -> float:
-        q = np.array([theta, eq.state[1], eq.state[2]])
-        return float(dynamics.com(q, np.zeros(3), p)[0])
+    def com_of(phi: float) -> float:
+        return float(dynamics.com(eq.state[:3] + phi, np.zeros(3), p)[0])
 
     lo, hi = -np.pi / 6, np.pi / 6
-    f_lo, f_hi = com_of(lo) - com_x, com_of(hi) - com_x
-    if f_lo * f_hi > 0:
-        raise ValueError(f"foot_roll: COM_x = {com_x} m is not reached with |theta| <= pi/6")
-    for _ in range(80):
+    if not com_of(hi) <= com_x <= com_of(lo):
+        raise ValueError(
+            f"foot_roll: COM_x = {com_x} m is not reached by rolling with |theta| <= pi/6 "
+            f"(reachable: [{com_of(hi):.3f}, {com_of(lo):.3f}] m)"
+        )
+    for _ in range(80):  # COM_x decreases with phi
         mid = 0.5 * (lo + hi)
-        f_mid = com_of(mid) - com_x
-        if f_mid * f_lo > 0:
-            lo, f_lo = mid, f_mid
-        else:
-            hi = mid
-    return np.array([0.5 * (lo + hi), eq.state[1], eq.state[2], 0.0, 0.0, 0.0])
+        lo, hi = (mid, hi) if com_of(mid) > com_x else (lo, mid)
+    phi = 0.5 * (lo + hi)
+    return np.array([*(eq.state[:3] + phi), 0.0, 0.0, 0.0])
 
 
 #: The named families a study spec can select.

@@ -13,8 +13,9 @@ with F_i^0 >= 0, so a muscle only ever pulls.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
+
+from logbalance.plants.validation import check_fields, check_real
 
 #: Accepted values of ``MuscleParams.activation_policy``.
 ACTIVATION_POLICIES = ("clip", "raise")
@@ -110,13 +111,10 @@ class MuscleParams:
                 continue
             if value is None and f.name.endswith("_0"):
                 continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise TypeError(f"MuscleParams.{f.name} = {value!r}: must be a real number")
-            if not math.isfinite(value):
-                raise ValueError(f"MuscleParams.{f.name} = {value!r}: must be finite")
-        for name in ("F1_max", "F2_max", "F3_max", "F4_max", "l4", "l5", "l6", "l7", "tau_act", "tau_deact"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"MuscleParams.{name} = {getattr(self, name)!r}: must be > 0")
+            check_real("MuscleParams", f.name, value)
+        check_fields(
+            self, "F1_max", "F2_max", "F3_max", "F4_max", "l4", "l5", "l6", "l7", "tau_act", "tau_deact"
+        )
         for name in ("F1_0", "F2_0", "F3_0", "F4_0"):
             value = getattr(self, name)
             if value is not None and value < 0:

@@ -34,6 +34,7 @@ import pandas as pd
 
 from logbalance.plants.human_limits import HUMAN, HUMAN_PER_LEG
 from logbalance.reports import figures
+from logbalance.reports import recoverable as rec
 from logbalance.reports import statistics as st
 from logbalance.reports.mcap_log import atomic_output
 
@@ -385,6 +386,25 @@ def _kick_row(kicked: pd.DataFrame) -> _Row:
     return _rate(p), _torques(kicked), f"the paper's 86.7 % lies {inside} this run's interval; {protocol}"
 
 
+#: A headline result is split by the study's grid axes when they make at most this many groups.
+MAX_HEADLINE_GROUPS = 6
+
+
+def _groups(rows: pd.DataFrame, exclude: tuple[str, ...] = ()) -> list[tuple[str, pd.DataFrame]]:
+    """(label, rows) per combination of the swept grid columns (all rows, unlabelled, if too many)."""
+    axes = [c for c in swept_columns(rows) if c not in exclude and rows[c].nunique() <= MAX_SWEEP_VALUES]
+    if not axes:
+        return [("", rows)]
+    groups = list(rows.groupby(axes, sort=False, dropna=False))
+    if len(groups) > MAX_HEADLINE_GROUPS:
+        return [("", rows)]
+    out = []
+    for key, part in groups:
+        values = key if isinstance(key, tuple) else (key,)
+        out.append((", ".join(f"{c} = {v}" for c, v in zip(axes, values, strict=True)), part))
+    return out
+
+
 def _case2_row(kicked: pd.DataFrame) -> _Row:
     if not len(kicked) or not {"case2_longest", "time_case3"} <= set(kicked.columns):
         return None
@@ -434,25 +454,44 @@ def _muscle_row(rows: pd.DataFrame) -> _Row:
     return (_rate(st.success_rate(muscle)), _torques(muscle), "") if len(muscle) else None
 
 
-def _headline(doc: _Doc, parts: _Parts, sweeps: list[_Sweep]) -> None:
+def _muscle_study(manifest: dict[str, Any]) -> bool:
+    """Whether every run of the study drove the plant through the muscles ([muscles] enabled = true)."""
+    return lookup(manifest, "muscles.enabled") is True
+
+
+def _headline(doc: _Doc, parts: _Parts, sweeps: list[_Sweep], muscle: bool = False) -> None:
+    """The paper's rows; a muscle study answers the muscle row with its sweeps, and labels its kicks."""
     rows: list[tuple[str, str, _Row]] = [
         ("flat-ground posture controller, COM_x(0) = 0.005 m", "fails", _baseline_row(parts))
     ]
     name, paper = "stabilizable initial COM_x, no disturbance", "[-5, 9.6] cm"
-    rows += [(name + (f" ({s.label})" if s.label else ""), paper, _range_row(s)) for s in sweeps] or [
+    torque_sweeps = [] if muscle else sweeps
+    rows += [(name + (f" ({s.label})" if s.label else ""), paper, _range_row(s)) for s in torque_sweeps] or [
         (name, paper, None)
     ]
+    kick_groups = _groups(parts.kicked) if len(parts.kicked) else [("", parts.kicked)]
+    who = "muscle controller" if muscle else ""
+    for label, group in kick_groups:
+        tag = ", ".join(x for x in (who, label) if x)
+        rows.append(
+            (
+                "3 random hip kicks per run" + (f" ({tag})" if tag else ""),
+                "867 of 1000 (86.7 %)",
+                _kick_row(group),
+            )
+        )
     rows += [
-        ("3 random hip kicks per run", "867 of 1000 (86.7 %)", _kick_row(parts.kicked)),
         ("Case 2 after a kick", "< 1 s every time", _case2_row(parts.kicked)),
         ("back in Case 1 after the last kick (stabilized runs)", "after 2-3 s", _reentry_row(parts.kicked)),
         ("foot angle tracking, RMS of theta - theta_des", '"quite well"', _tracking_row(parts.main)),
-        (
-            "muscle controller, no disturbance",
-            "stabilizes Case 1 and slightly beyond",
-            _muscle_row(parts.rows),
-        ),
     ]
+    muscle_name, muscle_paper = "muscle controller, no disturbance", "stabilizes Case 1 and slightly beyond"
+    if muscle and sweeps:
+        rows += [
+            (muscle_name + (f" ({s.label})" if s.label else ""), muscle_paper, _range_row(s)) for s in sweeps
+        ]
+    else:
+        rows.append((muscle_name, muscle_paper, _muscle_row(parts.rows)))
     doc.heading("Paper vs this run")
     doc.para(
         "The rows of the paper's results (its Section V); those this study cannot answer say "
@@ -720,14 +759,148 @@ def _trajectory_section(doc: _Doc, study: Study, scenario: int | None, fig_dir: 
         chosen, why = _representative(df[ids.isin(list(by_id))], ids)
         if chosen is None:
             chosen, why = min(by_id), "the log's first scenario (not in the results table)"
-    pair = plot_trajectory(by_id[chosen], fig_dir / f"trajectory_{chosen}")
+    row = df[ids == chosen]
+    fall = None
+    columns = {"fallen", "fall_time", "fall_reason"}
+    if len(row) and columns <= set(row.columns) and bool(row["fallen"].fillna(False).iloc[0]):
+        fall = (float(row["fall_time"].iloc[0]), str(row["fall_reason"].iloc[0]))
+    pair = plot_trajectory(by_id[chosen], fig_dir / f"trajectory_{chosen}", fall=fall)
     doc.heading("A trajectory")
     doc.figure(
         pair[0],
         f"Scenario {chosen} ({why}), in the layout of the paper's Figure 4: COM_x, angles with "
-        "theta_des dotted, torques; Case 2 pink, Case 3 green",
+        "theta_des dotted, torques; Case 2 pink, Case 3 green"
+        + (f"; it fell at {fall[0]:.3g} s ({fall[1]}), frozen after the dashed line" if fall else ""),
     )
     return list(pair)
+
+
+def _sweep_limits(sweep: _Sweep, manifest: dict[str, Any]) -> str:
+    """The torque limits an IC sweep ran with, by the name a spec gives them."""
+    if rec.CONTROLLER_LIMITS in sweep.rows:
+        return rec.limits_label(sweep.rows[rec.CONTROLLER_LIMITS].iloc[0])
+    return rec.limits_label(lookup(manifest, rec.CONTROLLER_LIMITS))
+
+
+def _bracket(edge: float, beyond: float) -> str:
+    return f"{_cm(edge)} cm" + (f" (not found at {_cm(beyond)})" if np.isfinite(beyond) else " (outer point)")
+
+
+def _recoverable_section(
+    doc: _Doc, sweeps: list[_Sweep], manifest: dict[str, Any], recoverable: Study, fig_dir: Path
+) -> list[Path]:
+    """The controller's stabilizable ranges drawn inside the recoverable set of the same limits."""
+    doc.heading("Inside the physically recoverable set")
+    ranges = rec.recoverable_ranges(recoverable.results, _fixed_limits(recoverable))
+    doc.para(
+        f"The recoverable set comes from the recoverable-set study in `{recoverable.directory}`: for each "
+        "limit set, the initial COM_x of the same rigid-lean family from which trajectory optimization "
+        "found a torque history within the limits, the joint ranges, the foot's tilt bound, F_n >= 0 and "
+        "|F_t| <= mu F_n that returns the body to the equilibrium at rest. A lean where no trajectory "
+        "was found is not proven unrecoverable, so these are inner bounds of the true set. Share: the "
+        "part of the recoverable interval the controller's contiguous range covers."
+    )
+    if not ranges:
+        doc.para(f"{NOT_IN_STUDY}: that study has no limit set with both edges searched.")
+        return []
+    rows, bars = [], []
+    for sweep in sweeps:
+        label = _sweep_limits(sweep, manifest)
+        r = rec.match(label, ranges)
+        found = sweep.found
+        low, high = (found.low, found.high) if found.found else (None, None)
+        bars.append((label, low, high))
+        ours = f"[{_cm(low)}, {_cm(high)}] cm" if found.found else "none"
+        if r is None:
+            rows.append([label, ours, "not computed for these limits", "-", _torques(sweep.rows)])
+            continue
+        against = f"[{_bracket(r.low, r.low_beyond)}, {_bracket(r.high, r.high_beyond)}]"
+        if r.limits != label:
+            against += f" (limits {r.limits}: unlimited actuators have no recoverable set of their own)"
+        value = rec.share(low, high, r)
+        rows.append([label, ours, against, f"{100 * value:.0f} %", _torques(sweep.rows)])
+    doc.table(
+        ["torque limits", "controller's range", "recoverable range", "share", "peak torques [N m]"], rows
+    )
+    width = ", ".join(f"{r.limits} {_cm(r.width)} cm" for r in ranges)
+    doc.para(f"Widths of the recoverable intervals: {width}.")
+    pair = rec.plot_ranges(bars, ranges, fig_dir / "recoverable_ranges", paper=figures.PAPER_COM_RANGE)
+    doc.figure(pair[0], "The controller's stabilizable ranges (blue) inside the recoverable ranges (grey).")
+    return list(pair)
+
+
+def _fixed_limits(study: Study) -> str:
+    """The limits of a recoverable-set study that did not sweep them, as a spec names them."""
+    return rec.limits_label(lookup(study.manifest, "recoverable.limits") or "as given")
+
+
+def _recoverable_report(doc: _Doc, study: Study, fig_dir: Path) -> list[Path]:
+    """The report of a recoverable-set study itself: edges, ranges, every solve's outcome."""
+    table = study.results
+    doc.para(
+        f"{len(table)} edge searches ({int((table['error'] != '').sum())} lost to errors). Each bisects "
+        "the initial COM_x of a rigid lean between a recovered inner point and an outer one; a point "
+        "counts as recovered only when the collocation defects, every constraint and an independent "
+        "re-integration of every segment pass. Not found is not a proof that no trajectory exists."
+    )
+    doc.heading("Edges")
+    fixed = _fixed_limits(study)
+    rows = []
+    for _, r in table.iterrows():
+        if r["error"]:
+            rows.append(
+                [str(r.get(rec.LIMITS, "")), str(r.get(rec.SIDE, "")), "error", "", "", "", r["error"]]
+            )
+            continue
+        rows.append(
+            [
+                str(r.get(rec.LIMITS, fixed)),
+                str(r["side"]),
+                f"{_cm(r['recovered'])} cm",
+                "-" if not np.isfinite(r["not_found"]) else f"{_cm(r['not_found'])} cm",
+                f"{int(r['solves'])} in {r['solve_time']:.0f} s",
+                f"{_num(r['peak_tau1'], '.0f')}, {_num(r['peak_tau2'], '.0f')}",
+                f"{int(r['knots'])} knots, replay error {_num(r['max_replay_error'], '.2g')}",
+            ]
+        )
+    doc.table(
+        [
+            "limits",
+            "side",
+            "recovered",
+            "not found at",
+            "solves",
+            "edge peak tau1, tau2 [N m]",
+            "edge trajectory",
+        ],
+        rows,
+    )
+    ranges = rec.recoverable_ranges(table, _fixed_limits(study))
+    if ranges:
+        doc.heading("Recoverable ranges")
+        doc.table(
+            ["limits", "recoverable initial COM_x", "width"],
+            [
+                [
+                    r.limits,
+                    f"[{_bracket(r.low, r.low_beyond)}, {_bracket(r.high, r.high_beyond)}]",
+                    f"{_cm(r.width)} cm",
+                ]
+                for r in ranges
+            ],
+        )
+    solves_path = study.directory / "solves.parquet"
+    written: list[Path] = []
+    if solves_path.is_file():
+        solves = pd.read_parquet(solves_path)
+        doc.heading("Every solve")
+        counts = solves.groupby(["found", "reason"], dropna=False).size().reset_index(name="n")
+        doc.table(["found", "reason", "solves"], [[str(f), str(w), str(n)] for f, w, n in counts.to_numpy()])
+    if ranges:
+        pair = rec.plot_ranges([], ranges, fig_dir / "recoverable_ranges", paper=figures.PAPER_COM_RANGE)
+        doc.figure(pair[0], "Recoverable initial COM_x per limit set (black: the bracket of each edge).")
+        written += list(pair)
+    return written
 
 
 def _provenance(doc: _Doc, study: Study) -> None:
@@ -763,7 +936,10 @@ def _short(value: Any) -> str:
 
 
 def write_report(
-    study_dir: str | os.PathLike, out_dir: str | os.PathLike | None = None, scenario: int | None = None
+    study_dir: str | os.PathLike,
+    out_dir: str | os.PathLike | None = None,
+    scenario: int | None = None,
+    recoverable_dir: str | os.PathLike | None = None,
 ) -> ReportFiles:
     """Write report.md, report.html and figures/ for the study in ``study_dir``.
 
@@ -776,6 +952,9 @@ def write_report(
         Where to write (created if missing); default ``study_dir``.
     scenario : int, optional
         The scenario of trajectories.mcap to plot; default a representative one.
+    recoverable_dir : path-like, optional
+        A recoverable-set study directory: the IC sweeps' ranges are then
+        drawn inside its recoverable ranges, and given as a share of them.
 
     Returns
     -------
@@ -783,13 +962,22 @@ def write_report(
         The Markdown, the HTML and every figure file written.
     """
     study = load_study(study_dir)
+    recoverable = load_study(recoverable_dir) if recoverable_dir is not None else None
+    if recoverable is not None and "recovered" not in recoverable.results:
+        raise ValueError(f"{recoverable.directory}: not a recoverable-set study (no column 'recovered')")
     out = Path(out_dir) if out_dir is not None else study.directory
     fig_dir = out / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
-    parts = _split(study.results)
-    sweeps = _ic_sweeps(parts.unkicked)
     given = study.manifest.get("name")
     name = given if isinstance(given, str) and given else study.directory.resolve().name
+    if "recovered" in study.results:
+        doc = _Doc()
+        doc.heading(f"Recoverable-set report: {name}", 1)
+        written = _recoverable_report(doc, study, fig_dir)
+        _provenance(doc, study)
+        return _write_documents(doc, out, f"Recoverable-set report: {name}", written)
+    parts = _split(study.results)
+    sweeps = _ic_sweeps(parts.unkicked)
     doc = _Doc()
     doc.heading(f"Study report: {name}", 1)
     doc.para(
@@ -797,16 +985,21 @@ def write_report(
         f"{len(parts.baseline)} on the flat-ground baseline, {parts.errors} lost by the harness. "
         "Every number is read from the study's files; nothing is simulated here."
     )
-    _headline(doc, parts, sweeps)
+    _headline(doc, parts, sweeps, _muscle_study(study.manifest))
+    written = _recoverable_section(doc, sweeps, study.manifest, recoverable, fig_dir) if recoverable else []
     _outcomes_section(doc, parts)
     _torque_section(doc, parts)
-    written = _figure_section(doc, parts, sweeps, fig_dir)
+    written += _figure_section(doc, parts, sweeps, fig_dir)
     written += _trajectory_section(doc, study, scenario, fig_dir)
     _criterion_section(doc, parts, study.manifest)
     _assumption_section(doc, parts, study.manifest)
     _provenance(doc, study)
+    return _write_documents(doc, out, f"Study report: {name}", written)
+
+
+def _write_documents(doc: _Doc, out: Path, title: str, written: list[Path]) -> ReportFiles:
     md_path, html_path = out / "report.md", out / "report.html"
-    for path, text in ((md_path, _markdown(doc, out)), (html_path, _html(doc, f"Study report: {name}"))):
+    for path, text in ((md_path, _markdown(doc, out)), (html_path, _html(doc, title))):
         with atomic_output(path) as tmp:
             tmp.write_text(text, encoding="utf-8")
     return ReportFiles(md_path, html_path, tuple(written))

@@ -6,6 +6,9 @@ the ankle and hip torques tau1, tau2 [N m]. The background shows the case the
 controller is in (Case 2 pink, Case 3 green, Case 1 plain), as in the paper.
 A reference trajectory, if given, is drawn thin and black on the same axes (the
 paper's Figure 5 draws the torque controller so beside the muscle controller).
+A fall, if given, is a dashed vertical line labelled with its reason, and the
+frozen state after it is greyed out: a fallen instance is held, so its flat
+lines are not a posture.
 
 Uses matplotlib's object API (``Figure``, no pyplot), so it needs no display,
 keeps no global figure state, and renders with Agg (PNG) and the SVG backend.
@@ -70,8 +73,27 @@ def _draw(axes, df: pd.DataFrame, reference: bool) -> None:
         ax_torque.plot(t, df[name], label=None if reference else LABELS[name], **({"color": color} | kw))
 
 
+def _mark_fall(axes, fall: tuple[float, str], t_end: float) -> None:
+    t_fall, reason = fall
+    for ax in axes:
+        ax.axvline(t_fall, color="black", ls="--", lw=1.0, zorder=3)
+        ax.axvspan(t_fall, max(t_end, t_fall), color="0.85", alpha=0.7, lw=0, zorder=2.5)
+    axes[0].annotate(
+        f"fell: {reason.replace('_', ' ')}",
+        xy=(t_fall, 1.0),
+        xycoords=("data", "axes fraction"),
+        xytext=(3, -3),
+        textcoords="offset points",
+        va="top",
+        fontsize="small",
+    )
+
+
 def plot_trajectory(
-    df: pd.DataFrame, path: str | os.PathLike, reference: pd.DataFrame | None = None
+    df: pd.DataFrame,
+    path: str | os.PathLike,
+    reference: pd.DataFrame | None = None,
+    fall: tuple[float, str] | None = None,
 ) -> tuple[Path, Path]:
     """Plot COM_x, angles and torques of one trajectory against time; save PNG and SVG.
 
@@ -86,6 +108,8 @@ def plot_trajectory(
     reference : DataFrame, optional
         Another trajectory with the same columns (``case`` not needed), drawn
         thin and black for comparison.
+    fall : (float, str), optional
+        Time [s] and reason of the fall (the results' fall_time, fall_reason).
 
     Returns
     -------
@@ -98,6 +122,8 @@ def plot_trajectory(
     if reference is not None:
         _draw(axes, reference, reference=True)
     _draw(axes, df, reference=False)
+    if fall is not None and np.isfinite(fall[0]):
+        _mark_fall(axes, fall, float(df["t"].iloc[-1]) if len(df) else fall[0])
     ax_com, ax_angle, ax_torque = axes
     ax_com.set_ylabel("COM$_x$ [m]")
     ax_angle.set_ylabel("angle [rad]")

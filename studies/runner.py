@@ -7,6 +7,9 @@ An output directory holds::
     chunks/chunk_00012.parquet     one per finished chunk, written atomically (temp file + os.replace)
     trajectories/chunk_00012.mcap  the recorded trajectories of that chunk, if the spec records any
     results.parquet                every chunk's rows, sorted by scenario, assembled at the end
+    chunks/<table>/chunk_00012.parquet, <table>.parquet
+                                   side tables of a study kind that has them (a recoverable-set
+                                   study's solves), written before their chunk's file, assembled alike
 
 The chunk files are the record of what is done: a rerun on the same directory
 skips every chunk whose file exists (and retries chunks recorded as errors),
@@ -104,10 +107,13 @@ class ChunkResult:
         Seconds the worker spent on the chunk.
     host : str
     pid : int
+    tables : dict of str to DataFrame
+        Side tables by name, e.g. every solve of a recoverable-set study.
     """
 
     frame: pd.DataFrame
     trajectories: list[tuple[int, pd.DataFrame]] = field(default_factory=list)
+    tables: dict[str, pd.DataFrame] = field(default_factory=dict)
     body: BodyParams | None = None
     wall_time: float = 0.0
     host: str = ""
@@ -155,6 +161,7 @@ def simulator_for(p: ParameterSet, batch_size: int, max_kicks: int) -> tuple[Bat
                 criteria=p.criteria,
                 integrator=p.integrator,
                 stabilization=p.stabilization,
+                muscles=p.muscles,
             )
             # A Dask worker may run tasks on several threads; one run at a time per simulator.
             _SIMULATORS[key] = (simulator, threading.Lock())
@@ -185,7 +192,9 @@ def scenario_inputs(spec: StudySpec, chunk: Chunk) -> _Inputs:
             raise RuntimeError(f"chunk {chunk.index} mixes parameter sets")
         try:
             x0[j] = spec.initial_state(v, p)
-            schedules.append(kick_schedule(spec.kick_protocol(v), spec.settings.seed, ids[j]))
+            schedules.append(
+                kick_schedule(spec.kick_protocol(v), spec.settings.seed, spec.draw_index(ids[j]))
+            )
         except ValueError as err:  # a draw the spec could not rule out, e.g. an unreachable COM_x
             errors[j] = str(err)
             schedules.append(np.zeros((0, 4)))
@@ -250,7 +259,7 @@ def reentry_case1_after_last_kick(metrics: pd.DataFrame, last_kick: np.ndarray) 
     return np.where(in_case1 & ~np.isnan(last_kick), after, np.nan)
 
 
-def _conform(frame: pd.DataFrame) -> pd.DataFrame:
+def conform(frame: pd.DataFrame) -> pd.DataFrame:
     """One schema for every chunk: nullable ints and flags (NA on error rows), stabilized False there."""
     for name in frame.columns:
         column = frame[name]
@@ -277,7 +286,7 @@ def _with_errors(table: pd.DataFrame, errors: list[str]) -> pd.DataFrame:
     table["fall_reason"] = table["fall_reason"].astype(object)
     table.loc[bad, "fall_reason"] = "error"
     table["error"] = errors
-    return _conform(table)
+    return conform(table)
 
 
 def run_chunk(spec: StudySpec, chunk: Chunk) -> ChunkResult:
@@ -318,8 +327,23 @@ def run_chunk(spec: StudySpec, chunk: Chunk) -> ChunkResult:
     )
 
 
+def chunk_task(spec: StudySpec) -> Callable[[StudySpec, Chunk], ChunkResult]:
+    """The chunk function for the spec's kind."""
+    if spec.settings.kind == "recoverable_set":
+        from logbalance.studies.recoverable_study import run_recoverable_chunk
+
+        return run_recoverable_chunk
+    return run_chunk
+
+
 def error_result(spec: StudySpec, chunk: Chunk, message: str) -> ChunkResult:
     """Error rows for every scenario of a chunk that could not be run."""
+    if spec.settings.kind != "simulation":
+        rows = [
+            {"scenario": i, "chunk": chunk.index, **spec.labels(spec.values(i)), "error": message}
+            for i in chunk.scenarios
+        ]
+        return ChunkResult(frame=conform(pd.DataFrame(rows)))
     try:
         table = scenario_inputs(spec, chunk).table
     except Exception:  # the chunk's scenarios cannot even be rebuilt: ids alone
@@ -492,14 +516,20 @@ class StudyOutcome:
     def summary(self) -> str:
         """One paragraph for the terminal."""
         c = self.counts
-        reasons = ", ".join(f"{k} {v}" for k, v in sorted(c["fall_reasons"].items()))
-        return (
+        head = (
             f"{c['scenarios']} scenarios in {c['chunks']} chunks ({c['chunks_resumed']} already done, "
-            f"{c['chunks_run']} run now, in {self.wall_time:.1f} s): {c['stabilized']} stabilized, "
-            f"{c['fallen']} fallen{f' ({reasons})' if reasons else ''}, "
-            f"{c['not_stabilized']} standing but not stabilized, {c['errors']} errors.\n"
-            f"wrote {self.results} and {self.manifest}"
+            f"{c['chunks_run']} run now, in {self.wall_time:.1f} s): "
         )
+        if "stabilized" not in c:
+            body = f"{c['edges_found']} edges bracketed, {c['errors']} errors."
+        else:
+            reasons = ", ".join(f"{k} {v}" for k, v in sorted(c["fall_reasons"].items()))
+            body = (
+                f"{c['stabilized']} stabilized, "
+                f"{c['fallen']} fallen{f' ({reasons})' if reasons else ''}, "
+                f"{c['not_stabilized']} standing but not stabilized, {c['errors']} errors."
+            )
+        return f"{head}{body}\nwrote {self.results} and {self.manifest}"
 
 
 def _discard(out: Path) -> None:
@@ -508,6 +538,10 @@ def _discard(out: Path) -> None:
         for p in (out / sub).glob("*"):
             if p.is_file():
                 p.unlink()
+            elif p.is_dir() and sub == "chunks":  # a side table's chunks
+                for f in p.glob("*.parquet"):
+                    f.unlink()
+                (out / f"{p.name}.parquet").unlink(missing_ok=True)
     for name in ("results.parquet", "manifest.json", "trajectories.mcap"):
         (out / name).unlink(missing_ok=True)
 
@@ -564,7 +598,7 @@ def _finished(out: Path, plan: list[Chunk]) -> dict[int, dict[str, Any]]:
 
 
 def assemble(out: Path, plan: list[Chunk]) -> pd.DataFrame:
-    """All chunks' rows in one table sorted by scenario, with one schema (see _conform)."""
+    """All chunks' rows in one table sorted by scenario, with one schema (see conform)."""
     frames = [pd.read_parquet(chunk_path(out, c.index)) for c in plan]
     widest = max(frames, key=lambda f: len(f.columns))
     columns = list(widest.columns)
@@ -578,29 +612,36 @@ def assemble(out: Path, plan: list[Chunk]) -> pd.DataFrame:
     table = pd.concat(
         [f.astype({c: dtypes[c] for c in columns if c in dtypes}) for f in aligned], ignore_index=True
     )
-    table = _conform(table.sort_values("scenario", kind="stable").reset_index(drop=True))
+    table = conform(table.sort_values("scenario", kind="stable").reset_index(drop=True))
     return table
 
 
 def _counts(table: pd.DataFrame, plan: list[Chunk], resumed: int, ran: int) -> dict[str, Any]:
     error = table["error"] != ""
+    counts: dict[str, Any] = {
+        "scenarios": len(table),
+        "chunks": len(plan),
+        "chunks_resumed": resumed,
+        "chunks_run": ran,
+        "errors": int(error.sum()),
+    }
+    if "stabilized" not in table:  # a recoverable-set study: edges, not runs
+        recovered = table["recovered"] if "recovered" in table else pd.Series(np.nan, index=table.index)
+        counts["edges_found"] = int((recovered.notna() & ~error).sum())
+        return counts
     fallen = (
         table["fallen"].fillna(False).astype(bool)
         if "fallen" in table
         else pd.Series(False, index=table.index)
     )
     reasons = Counter(table.loc[fallen & ~error, "fall_reason"]) if "fall_reason" in table else Counter()
-    return {
-        "scenarios": len(table),
-        "chunks": len(plan),
-        "chunks_resumed": resumed,
-        "chunks_run": ran,
-        "stabilized": int(table["stabilized"].sum()),
-        "fallen": int((fallen & ~error).sum()),
-        "not_stabilized": int((~table["stabilized"] & ~fallen & ~error).sum()),
-        "errors": int(error.sum()),
-        "fall_reasons": {str(k): int(v) for k, v in reasons.items()},
-    }
+    counts.update(
+        stabilized=int(table["stabilized"].sum()),
+        fallen=int((fallen & ~error).sum()),
+        not_stabilized=int((~table["stabilized"] & ~fallen & ~error).sum()),
+        fall_reasons={str(k): int(v) for k, v in reasons.items()},
+    )
+    return counts
 
 
 def run_study(
@@ -611,7 +652,7 @@ def run_study(
     force: bool = False,
     progress: bool = True,
     on_chunk: Callable[[dict[str, Any]], None] | None = None,
-    task: Callable[[StudySpec, Chunk], ChunkResult] = run_chunk,
+    task: Callable[[StudySpec, Chunk], ChunkResult] | None = None,
 ) -> StudyOutcome:
     """Run (or resume) a study into directory ``out``; return where the results are and the counts.
 
@@ -629,10 +670,12 @@ def run_study(
         Report progress on stderr (a bar on a terminal, lines otherwise).
     on_chunk : callable, optional
         Called with each chunk's record after its file is written (e.g. to watch memory).
-    task : callable
-        The chunk function run on the workers (a module-level function, so it pickles).
+    task : callable, optional
+        The chunk function run on the workers (a module-level function, so it pickles);
+        default: the one for the spec's kind (``run_chunk`` for simulations).
     """
     out = Path(out)
+    task = task or chunk_task(spec)
     begun = time.perf_counter()
     (out / "chunks").mkdir(parents=True, exist_ok=True)
     old = _check_directory(out, spec, force)
@@ -690,6 +733,7 @@ def run_study(
 
     table = assemble(out, plan)
     atomic_write(out / "results.parquet", lambda tmp: table.to_parquet(tmp, index=False))
+    assemble_tables(out, plan)
     records = [read_chunk_record(chunk_path(out, c.index)) for c in plan]
     merge_trajectories(out, records)
     wall = time.perf_counter() - begun
@@ -726,8 +770,27 @@ def _store(out: Path, spec: StudySpec, outcome: Outcome, session: str) -> dict[s
         "errors": int((result.frame["error"] != "").sum()),
         "trajectories": [sid for sid, _ in result.trajectories],
     }
+    for name, frame in result.tables.items():
+        side = out / "chunks" / name / f"chunk_{chunk.index:05d}.parquet"
+        side.parent.mkdir(exist_ok=True)
+        atomic_write(side, lambda tmp, frame=frame: frame.to_parquet(tmp, index=False))
+    record["tables"] = sorted(result.tables)
     write_chunk(out, result.frame, record)
     return record
+
+
+def assemble_tables(out: Path, plan: list[Chunk]) -> list[Path]:
+    """Each side table's chunk files, concatenated in chunk order into DIR/<name>.parquet."""
+    written = []
+    for folder in sorted(p for p in (out / "chunks").glob("*") if p.is_dir()):
+        files = [folder / f"chunk_{c.index:05d}.parquet" for c in plan]
+        frames = [pd.read_parquet(f) for f in files if f.exists()]
+        frames = [f for f in frames if len(f)]
+        table = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+        path = out / f"{folder.name}.parquet"
+        atomic_write(path, lambda tmp, table=table: table.to_parquet(tmp, index=False))
+        written.append(path)
+    return written
 
 
 def merge_trajectories(out: Path, records: list[dict[str, Any]]) -> Path | None:

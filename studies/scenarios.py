@@ -122,12 +122,23 @@ def grid_point(index: int, shape: Sequence[int]) -> tuple[int, ...]:
 
 
 def scenario_values(
-    index: int, *, seed: int, runs: int, grids: Sequence[Grid], draws: Sequence[Distribution]
+    index: int,
+    *,
+    seed: int,
+    runs: int,
+    grids: Sequence[Grid],
+    draws: Sequence[Distribution],
+    common_random_numbers: bool = False,
 ) -> dict[str, Any]:
-    """Scenario ``index``'s swept and drawn values by key path, plus "replicate"."""
+    """Scenario ``index``'s swept and drawn values by key path, plus "replicate".
+
+    Draws come from scenario ``index``'s stream, or with ``common_random_numbers``
+    from its replicate's (``draw_index``), the same at every grid point.
+    """
     point = grid_point(index // runs, [len(g.values) for g in grids])
     values: dict[str, Any] = {g.path: g.values[k] for g, k in zip(grids, point, strict=True)}
-    values.update({d.path: d.draw(seed, index) for d in draws})
+    key = draw_index(index, runs, common_random_numbers)
+    values.update({d.path: d.draw(seed, key) for d in draws})
     values["replicate"] = index % runs
     return values
 
@@ -273,6 +284,17 @@ class KickProtocol:
     def intervals(self) -> int:
         """Number of candidate intervals, window / duration."""
         return round(self.window / self.duration)
+
+
+def draw_index(index: int, runs: int, common_random_numbers: bool) -> int:
+    """Whose random stream scenario ``index`` draws from: its own, or its replicate's.
+
+    With common random numbers, replicate r of every grid point gets the same
+    draws (the same kicks), so grid points differ only in what is swept: the
+    comparison between them is paired, and a study of one grid point draws
+    exactly what a study without the grid drew for the same seed.
+    """
+    return index % runs if common_random_numbers else index
 
 
 def kick_schedule(protocol: KickProtocol, seed: int, index: int) -> np.ndarray:

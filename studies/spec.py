@@ -5,10 +5,12 @@ its tables are the SECTIONS, each field for field the dataclass it names,
 nested tables for nested dataclasses::
 
     name = "radius_vs_kick_mean"
+    kind = "simulation"       # or "recoverable_set" (studies.recoverable_study)
     seed = 7                  # every study states its seed
     runs = 200                # replicates per grid point
     horizon = 10.0            # [s]
     chunk_size = 200          # scenarios per chunk (the simulator's batch size)
+    common_random_numbers = false  # true: every grid point draws the same kicks (paired)
 
     [body]                    # BodyParams
     r = [0.08, 0.10, 0.12]    # a list: a grid axis
@@ -18,6 +20,9 @@ nested tables for nested dataclasses::
     torque_limits = "human"   # a preset (TorqueLimits), or a table, or "none"
     [controller.case1]        # Case1Params
     hip_kp = 1500.0
+
+    [muscles]                 # systems.muscle_controller_params.MuscleControl
+    enabled = false           # true: the plant is driven by MuscleActuators
 
     [initial]                 # scenarios.InitialCondition
     family = "rigid_lean"
@@ -29,6 +34,11 @@ nested tables for nested dataclasses::
 
     [record]                  # RecordSettings: trajectories to keep
     scenarios = [0, 1]
+
+A ``kind = "recoverable_set"`` study reads ``[recoverable]``
+(recoverable_study.RecoverableSetParams) with ``[body]`` and ``[criteria]``
+instead of ``[initial]``, ``[kicks]`` and ``[record]``; a table the study's
+kind would ignore is refused.
 
 Any field may be a value, a list (a grid axis), a range table ``{start, stop,
 step}`` or ``{start, stop, num}`` (a grid axis, stop included), or, for a real
@@ -63,24 +73,33 @@ import numpy as np
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_limits import HUMAN, HUMAN_PER_LEG, TorqueLimits
+from logbalance.studies.recoverable_study import RecoverableSetParams
 from logbalance.studies.scenarios import (
     DISTRIBUTIONS,
     Distribution,
     Grid,
     InitialCondition,
     KickProtocol,
+    draw_index,
     initial_state,
     scenario_values,
 )
 from logbalance.systems.controller_params import ControllerParams
 from logbalance.systems.fall_monitor import FallCriteria
+from logbalance.systems.muscle_controller_params import MuscleControl
 from logbalance.systems.simulation import BatchSimulator, IntegratorParams, StabilizationCriterion
 
 #: The spelling of None for optional fields.
 NONE = "none"
 
 #: Named values a spec may give for a dataclass-valued field.
-PRESETS: dict[type, dict[str, Any]] = {TorqueLimits: {"human": HUMAN, "human_per_leg": HUMAN_PER_LEG}}
+PRESETS: dict[type, dict[str, Any]] = {
+    TorqueLimits: {"human": HUMAN, "human_per_leg": HUMAN_PER_LEG, "human_2x": HUMAN.scaled(2.0)}
+}
+
+#: What a study computes: closed-loop simulations, or edges of the recoverable set
+#: (``studies.recoverable_study``, its ``[recoverable]`` table).
+KINDS = ("simulation", "recoverable_set")
 
 #: Validate every combination of grid values up to this many; beyond, each axis on its own.
 MAX_COMBINATIONS_CHECKED = 4096
@@ -98,6 +117,8 @@ class StudySettings:
     ----------
     seed : int
         Seed of every random draw, >= 0 (required: a study states its seed).
+    kind : str
+        One of KINDS: "simulation" (default) or "recoverable_set".
     name, description : str
         For the manifest and reports.
     runs : int
@@ -107,18 +128,26 @@ class StudySettings:
     chunk_size : int
         Scenarios per chunk, >= 1: the unit of work, of resumption and the
         simulator's batch size.
+    common_random_numbers : bool
+        Draw kicks and distributions per replicate, not per scenario, so
+        every grid point sees the same random scenarios (a paired
+        comparison; ``scenarios.draw_index``). Default False.
     """
 
     seed: int
+    kind: str = "simulation"
     name: str = ""
     description: str = ""
     runs: int = 1
     horizon: float = inspect.signature(BatchSimulator).parameters["horizon"].default
     chunk_size: int = 100
+    common_random_numbers: bool = False
 
     def __post_init__(self) -> None:
         if self.seed < 0:
             raise ValueError(f"StudySettings.seed = {self.seed!r}: must be >= 0")
+        if self.kind not in KINDS:
+            raise ValueError(f"StudySettings.kind = {self.kind!r}: must be one of {', '.join(KINDS)}")
         if self.runs < 1:
             raise ValueError(f"StudySettings.runs = {self.runs!r}: must be >= 1")
         if not (math.isfinite(self.horizon) and self.horizon > 0):
@@ -153,16 +182,18 @@ class RecordSettings:
 SECTIONS: dict[str, type] = {
     "body": BodyParams,
     "controller": ControllerParams,
+    "muscles": MuscleControl,
     "criteria": FallCriteria,
     "integrator": IntegratorParams,
     "stabilization": StabilizationCriterion,
     "initial": InitialCondition,
     "kicks": KickProtocol,
     "record": RecordSettings,
+    "recoverable": RecoverableSetParams,
 }
 
 #: What fixes a closed-loop diagram (BatchSimulator's keywords): scenarios that share these share a simulator.
-PARAMETER_SET_KEYS = ("body", "controller", "criteria", "integrator", "stabilization", "horizon")
+PARAMETER_SET_KEYS = ("body", "controller", "muscles", "criteria", "integrator", "stabilization", "horizon")
 
 
 @dataclass(frozen=True)
@@ -171,6 +202,7 @@ class ParameterSet:
 
     body: BodyParams
     controller: ControllerParams
+    muscles: MuscleControl
     criteria: FallCriteria
     integrator: IntegratorParams
     stabilization: StabilizationCriterion
@@ -429,7 +461,19 @@ class StudySpec:
         if not 0 <= index < self.n_scenarios:
             raise IndexError(f"scenario {index} of a study of {self.n_scenarios}")
         s = self.settings
-        return scenario_values(index, seed=s.seed, runs=s.runs, grids=self.grids, draws=self.draws)
+        return scenario_values(
+            index,
+            seed=s.seed,
+            runs=s.runs,
+            grids=self.grids,
+            draws=self.draws,
+            common_random_numbers=s.common_random_numbers,
+        )
+
+    def draw_index(self, index: int) -> int:
+        """The random stream scenario ``index`` draws its kicks and distributions from."""
+        s = self.settings
+        return draw_index(index, s.runs, s.common_random_numbers)
 
     def labels(self, values: Mapping[str, Any]) -> dict[str, Any]:
         """The results' value columns of one scenario: preset objects shown by the name they were given as."""
@@ -468,6 +512,12 @@ class StudySpec:
     def kick_protocol(self, values: Mapping[str, Any]) -> KickProtocol:
         return _build(KickProtocol, "kicks.", self._merged(values), set(self.tables), self.source)
 
+    def recoverable(self, values: Mapping[str, Any]) -> RecoverableSetParams:
+        """The scenario's edge search of a recoverable-set study."""
+        return _build(
+            RecoverableSetParams, "recoverable.", self._merged(values), set(self.tables), self.source
+        )
+
     def initial_state(self, values: Mapping[str, Any], p: ParameterSet) -> np.ndarray:
         """The scenario's (6,) initial state; SpecError (naming initial.*) if unreachable or singular."""
         ic = self.initial_condition(values)
@@ -484,6 +534,8 @@ class StudySpec:
         sections["initial"] = asdict(self.initial_condition(values))
         sections["kicks"] = asdict(self.kick_protocol(values))
         sections["record"] = asdict(self.record)
+        if self.settings.kind == "recoverable_set":
+            sections["recoverable"] = asdict(self.recoverable(values))
         settings = asdict(self.settings)
         for s in self.swept:
             target: dict[str, Any] = settings if s.path == "horizon" else sections
@@ -524,9 +576,29 @@ def _combinations(axes: list[Grid | Distribution]) -> list[dict[str, Any]]:
     return [{**base, s.path: v} for s, c in zip(axes, choices, strict=True) for v in c]
 
 
+#: The tables each kind of study reads; any other table is refused.
+_KIND_ONLY = {"simulation": ("initial", "kicks", "record"), "recoverable_set": ("recoverable",)}
+
+
+def _check_kind(spec: StudySpec) -> None:
+    """Refuse a table the study's kind would silently ignore."""
+    kind = spec.settings.kind
+    for other, names in _KIND_ONLY.items():
+        if other == kind:
+            continue
+        for name in names:
+            if name in spec.data:
+                raise SpecError(
+                    f'{spec.source}: [{name}]: only a kind = "{other}" study reads it, not "{kind}"'
+                )
+    if kind == "recoverable_set" and "muscles" in spec.data:
+        raise SpecError(f'{spec.source}: [muscles]: a kind = "recoverable_set" study optimizes joint torques')
+
+
 def _validate(spec: StudySpec) -> None:
     """Build every parameter set and initial state the spec can produce (or a sample of each axis)."""
     source = spec.source
+    _check_kind(spec)
     pset_axes = [s for s in spec.swept if _section(s.path) in PARAMETER_SET_KEYS]
     scenario_axes = [s for s in spec.swept if _section(s.path) not in PARAMETER_SET_KEYS]
     psets = []
@@ -540,6 +612,15 @@ def _validate(spec: StudySpec) -> None:
     scenario_values_ = _combinations(scenario_axes)
     if len(psets) * len(scenario_values_) > MAX_COMBINATIONS_CHECKED:
         psets = psets[:1]
+    if spec.settings.kind == "recoverable_set":
+        for values in scenario_values_:
+            spec.recoverable(values)
+        for p in psets:
+            if p.criteria.joint_ranges is None:
+                raise SpecError(
+                    f'{source}: criteria.joint_ranges = "none": a recoverable-set study needs joint ranges '
+                    "(without them an optimizer recovers by swinging the torso through whole turns)"
+                )
     for p in psets:
         for values in scenario_values_:
             spec.initial_state(values, p)

@@ -23,6 +23,7 @@ from logbalance.plants.human_on_log import COM_NAMES, CONTACT_NAMES, STATE_NAMES
 from logbalance.systems.closed_loop import build_closed_loop
 from logbalance.systems.controller_params import ControllerParams
 from logbalance.systems.fall_monitor import FALL_REASONS, METRICS, FallCriteria, M
+from logbalance.systems.muscle_controller_params import MuscleControl
 
 INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
 
@@ -39,6 +40,9 @@ TRAJECTORY_COLUMNS: tuple[str, ...] = (
     "hip_force_x",
     "hip_force_y",
 )
+
+#: Extra columns of a trajectory recorded from the muscle closed loop: forces [N], activations [1].
+MUSCLE_COLUMNS: tuple[str, ...] = ("F1", "F2", "F3", "F4", "a1", "a2", "a3", "a4")
 
 
 @dataclass(frozen=True)
@@ -128,25 +132,54 @@ class BatchSimulator:
         integrator: IntegratorParams = IntegratorParams(),
         stabilization: StabilizationCriterion = StabilizationCriterion(),
         controller_diagram: Diagram | None = None,
+        muscles: MuscleControl = MuscleControl(),
     ):
         """``controller_diagram`` replaces the switched controller (e.g. the flat-ground
-        baseline); it must have a ZeroOrderHold named "sample" on its ``state`` input."""
+        baseline); it must have a ZeroOrderHold named "sample" on its ``state`` input.
+        ``muscles.enabled`` builds the muscle closed loop instead (plant driven by
+        MuscleActuators; ``controller_diagram`` must then be None), whose recorded
+        trajectories carry MUSCLE_COLUMNS after TRAJECTORY_COLUMNS."""
         if not horizon > 0:
             raise ValueError(f"horizon = {horizon!r}: must be > 0")
         self.body, self.controller, self.horizon = body, controller, horizon
         self.batch_size, self.integrator, self.stabilization = batch_size, integrator, stabilization
-        self.diagram = build_closed_loop(
-            body=body,
-            controller=controller,
-            batch_size=batch_size,
-            max_kicks=max_kicks,
-            criteria=criteria,
-            window_start=horizon - stabilization.window,
-            window_mid=horizon - stabilization.window / 2,
-            controller_diagram=controller_diagram,
+        self.muscles = muscles
+        window = dict(
+            window_start=horizon - stabilization.window, window_mid=horizon - stabilization.window / 2
         )
+        if muscles.enabled:
+            if controller_diagram is not None:
+                raise ValueError("controller_diagram cannot be combined with muscles.enabled")
+            # Imported here: the muscle loop is optional and imports the torque loop's pieces.
+            from logbalance.systems.muscle_closed_loop import build_muscle_closed_loop
+
+            self.diagram = build_muscle_closed_loop(
+                body=body,
+                controller=controller,
+                muscles=muscles,
+                batch_size=batch_size,
+                max_kicks=max_kicks,
+                criteria=criteria,
+                **window,
+            )
+        else:
+            self.diagram = build_closed_loop(
+                body=body,
+                controller=controller,
+                batch_size=batch_size,
+                max_kicks=max_kicks,
+                criteria=criteria,
+                controller_diagram=controller_diagram,
+                **window,
+            )
+        self.plant = self.diagram.GetSubsystemByName("plant")
         self.monitor = self.diagram.GetSubsystemByName("monitor")
-        self.sample = self.diagram.GetSubsystemByName("controller").GetSubsystemByName("sample")
+        ctrl = self.diagram.GetSubsystemByName("controller")
+        self.sample = ctrl.GetSubsystemByName("sample")
+        # The switched muscle controller nests the torque controller, whose own hold samples too.
+        self._holds = [self.sample]
+        if muscles.enabled and ctrl.HasSubsystemNamed("torque_controller"):
+            self._holds.append(ctrl.GetSubsystemByName("torque_controller").GetSubsystemByName("sample"))
         self.kicks = self.diagram.GetSubsystemByName("hip_kicks")
         self.equilibrium = dynamics.equilibrium(body)
 
@@ -174,10 +207,14 @@ class BatchSimulator:
         padded = np.tile(self.equilibrium.state, (big_n, 1))
         padded[:n] = x0
         context = self.diagram.CreateDefaultContext()
-        context.SetContinuousState(padded.reshape(-1))
+        # The plant's state only: under activation dynamics the muscles hold continuous state too
+        # (it starts at zero activation, the equilibrium's).
+        plant_context = self.plant.GetMyMutableContextFromRoot(context)
+        plant_context.SetContinuousState(padded.reshape(-1))
         # The controller's sample-and-hold starts holding the initial state, not zeros, so the
         # layers' outputs before the first sample are those of the true initial state.
-        self.sample.GetMyMutableContextFromRoot(context).SetDiscreteState(padded.reshape(-1))
+        for hold in self._holds:
+            hold.GetMyMutableContextFromRoot(context).SetDiscreteState(padded.reshape(-1))
         kick_array = np.zeros((big_n, 1, 4)) if kicks is None else np.asarray(kicks, dtype=float)
         if kicks is not None:
             full = np.zeros((big_n, kick_array.shape[1], 4))
@@ -210,22 +247,25 @@ class BatchSimulator:
         if rows:
             self._record(context, rows, trajectories)
         metrics = self.monitor.metrics(self.monitor.GetMyContextFromRoot(context))[:n]
-        final = context.get_continuous_state_vector().CopyToVector().reshape(big_n, 6)[:n]
+        final = plant_context.get_continuous_state_vector().CopyToVector().reshape(big_n, 6)[:n]
         table = self._table(metrics, final)
         return BatchResult(metrics=table, trajectories={i: self._frame(trajectories[i], i) for i in rows})
 
     def _record(self, context, rows, trajectories) -> None:
+        names = ["state", "com", "contact", "tau", "case", "theta_des", "hip_force"]
+        if self.muscles.enabled:
+            names += ["muscle_force", "activation"]
         out = {
             name: self.diagram.GetOutputPort(name).Eval(context).reshape(self.batch_size, -1)
-            for name in ("state", "com", "contact", "tau", "case", "theta_des", "hip_force")
+            for name in names
         }
         t = context.get_time()
         for i in rows:
             trajectories[i].append(np.concatenate([[t], *(out[k][i] for k in out)]))
 
-    @staticmethod
-    def _frame(samples: list[np.ndarray], index: int) -> pd.DataFrame:
-        frame = pd.DataFrame(np.array(samples), columns=list(TRAJECTORY_COLUMNS))
+    def _frame(self, samples: list[np.ndarray], index: int) -> pd.DataFrame:
+        columns = list(TRAJECTORY_COLUMNS) + (list(MUSCLE_COLUMNS) if self.muscles.enabled else [])
+        frame = pd.DataFrame(np.array(samples), columns=columns)
         frame["case"] = frame["case"].astype(int)
         frame.attrs["scenario"] = index
         return frame

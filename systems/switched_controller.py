@@ -26,6 +26,7 @@ chain adds one sample-and-hold, not one sample of delay per layer.
 
 from __future__ import annotations
 
+import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ZeroOrderHold
 
@@ -87,7 +88,9 @@ def build_switched_controller(
     )
     selector = add("selector", CaseSelector(n))
     pid = add("ankle_pid", AnklePID(params.ankle, tau1_eq, h, params.torque_limits, n))
-    torques = add("joint_torques", JointTorques(params.torque_limits, n))
+    torques = add(
+        "joint_torques", JointTorques(params.torque_limits, n, period=h, tau_eq=np.array([tau1_eq, tau2_eq]))
+    )
 
     c = b.Connect
     c(sample.get_output_port(), features.GetInputPort("state"))

@@ -205,6 +205,21 @@ def test_plot_trajectory_takes_a_reference(trajectories, tmp_path):
     assert png.stat().st_size > 10_000 and "reference" in svg.read_text()
 
 
+def test_plot_trajectory_marks_a_fall_and_greys_the_frozen_state(trajectories, tmp_path):
+    df = trajectories[0]
+    t_fall = float(df["t"].iloc[len(df) // 2])
+    png, svg = plot_trajectory(df, tmp_path / "fell", fall=(t_fall, "hip_flexion"))
+    plain, _ = plot_trajectory(df, tmp_path / "plain")
+    assert "fell: hip flexion" in svg.read_text()
+    grey = np.array(matplotlib.colors.to_rgb("0.85"))
+
+    def grey_pixels(path):
+        pixels = matplotlib.image.imread(path)[..., :3]
+        return np.sum(np.all(np.abs(pixels - grey) < 0.03, axis=-1))
+
+    assert grey_pixels(png) > grey_pixels(plain) + 5000
+
+
 def test_case_spans_end_where_the_next_case_begins():
     t = np.array([0.0, 0.1, 0.2, 0.3, 0.4])
     assert case_spans(t, np.array([1, 1, 2, 2, 3])) == [(0.0, 0.2, 1), (0.2, 0.4, 2), (0.4, 0.4, 3)]

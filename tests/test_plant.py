@@ -415,3 +415,23 @@ def test_state_at_the_singular_foot_angle_is_a_clear_error():
     # A frozen instance there is not an error: the batch goes on.
     plant.get_frozen_input_port().FixValue(ctx, [0.0, 1.0])
     assert np.all(plant.EvalTimeDerivatives(ctx).CopyToVector()[6:] == 0.0)
+
+
+@pytest.mark.parametrize("com_x", [-0.08, -0.01, 0.0, 0.05, 0.14])
+def test_foot_roll_turns_the_whole_equilibrium_posture_with_the_foot(com_x):
+    from logbalance.plants.initial_conditions import foot_roll
+
+    eq = dyn.equilibrium(P)
+    x = foot_roll(com_x, P)
+    assert dyn.com(x[:3], x[3:], P)[0] == pytest.approx(com_x, abs=1e-12)
+    np.testing.assert_allclose(x[:3] - eq.state[:3], x[0], atol=1e-12)  # one roll angle for all three
+    assert np.sign(x[0]) == -np.sign(com_x) or com_x == 0.0  # rolling back moves the COM forward
+    np.testing.assert_array_equal(x[3:], 0.0)
+
+
+def test_foot_roll_refuses_a_com_beyond_the_foot_tilt_bound():
+    from logbalance.plants.initial_conditions import foot_roll
+
+    reachable = r"\(reachable: \[-0.406, 0.406\] m\)"
+    with pytest.raises(ValueError, match=r"foot_roll: COM_x = 0.5 m is not reached .* " + reachable):
+        foot_roll(0.5, P)

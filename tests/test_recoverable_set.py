@@ -19,7 +19,6 @@ from logbalance.analysis.recoverable_set import (
     collocation_defect,
     find_edge,
     find_recovery,
-    initial_state_for_com_x,
     segment_replay_error,
 )
 from logbalance.plants import dynamics
@@ -32,6 +31,7 @@ from logbalance.plants.human_limits import (
     joint_range_violation,
 )
 from logbalance.plants.human_on_log import HumanOnLog
+from logbalance.plants.initial_conditions import rigid_lean
 
 BODY = BodyParams()
 RANGES = JointRanges()
@@ -146,7 +146,7 @@ def test_joint_range_violation_names_the_limit_for_each_posture_of_a_batch():
 @pytest.mark.parametrize("com_x", [-0.08, 0.0, 0.01, 0.2])
 def test_rigid_lean_has_the_requested_com_and_the_equilibrium_hip_angle(com_x):
     eq = dynamics.equilibrium(BODY)
-    x0 = initial_state_for_com_x(com_x, BODY)
+    x0 = rigid_lean(com_x, BODY)
     assert dynamics.com(x0[:3], x0[3:], BODY)[0] == pytest.approx(com_x, abs=1e-12)
     assert x0[0] == 0.0 and np.all(x0[3:] == 0.0)
     assert x0[2] - x0[1] == pytest.approx(eq.state[2] - eq.state[1], abs=1e-12)
@@ -162,7 +162,7 @@ def test_small_lean_is_recovered_at_human_limits(small_lean):
     eq = dynamics.equilibrium(BODY)
     assert r.found, r.reason
     assert r.solver == "SNOPT"
-    np.testing.assert_allclose(r.x[0], initial_state_for_com_x(0.01, BODY), atol=1e-9)
+    np.testing.assert_allclose(r.x[0], rigid_lean(0.01, BODY), atol=1e-9)
     np.testing.assert_allclose(r.x[-1], eq.state, atol=1e-3 + 1e-8)
     assert np.all(HUMAN.admits(r.u, tol=1e-6))
     assert np.all(joint_range_violation(r.x[:, :3], RANGES, tol=1e-8) == "")

@@ -1,0 +1,42 @@
+"""Field checks shared by the parameter dataclasses, so every one refuses bad values in the same words.
+
+Messages name the class and the field, ``"BodyParams.r = -1.0: must be > 0"``,
+which the study spec rewrites to the key path of the TOML file.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+Bound = Literal["positive", "nonnegative", "any"]
+
+_BOUND_TEXT = {"positive": "> 0", "nonnegative": ">= 0"}
+
+
+def check_real(owner: str, name: str, value: object) -> float:
+    """``value`` as a float if it is a finite real number (a bool is not one).
+
+    TypeError for a non-number, ValueError for NaN or an infinity, both naming
+    ``owner.name``.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError(f"{owner}.{name} = {value!r}: must be a real number")
+    if not math.isfinite(value):
+        raise ValueError(f"{owner}.{name} = {value!r}: must be finite")
+    return float(value)
+
+
+def check_fields(obj: object, *names: str, bound: Bound = "positive", optional: bool = False) -> None:
+    """Each named field of ``obj`` is a finite real number within ``bound`` (None allowed if ``optional``).
+
+    ``bound``: "positive" (> 0), "nonnegative" (>= 0) or "any".
+    """
+    owner = type(obj).__name__
+    for name in names:
+        value = getattr(obj, name)
+        if value is None and optional:
+            continue
+        number = check_real(owner, name, value)
+        if (bound == "positive" and number <= 0) or (bound == "nonnegative" and number < 0):
+            raise ValueError(f"{owner}.{name} = {value!r}: must be {_BOUND_TEXT[bound]}")
