@@ -19,23 +19,13 @@ states and inputs squared.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 from logbalance.plants.muscle_params import MuscleParams
+from logbalance.plants.validation import check_fields
 
 #: Accepted values of ``MuscleControl.layers``.
 MUSCLE_LAYERS = ("case1", "switched")
-
-
-def _check_number(obj: object, *names: str, allow_zero: bool = False) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise ValueError(f"{type(obj).__name__}.{name} = {value!r}: must be a finite number")
-        if value < 0 or (value == 0 and not allow_zero):
-            bound = ">= 0" if allow_zero else "> 0"
-            raise ValueError(f"{type(obj).__name__}.{name} = {value!r}: must be {bound}")
 
 
 @dataclass(frozen=True)
@@ -67,8 +57,8 @@ class MuscleHipParams:
     sharpness: float = 1.0
 
     def __post_init__(self) -> None:
-        _check_number(self, "q_eta", "r_force", "sharpness")
-        _check_number(self, "q_eta_dot", allow_zero=True)
+        check_fields(self, "q_eta", "r_force", "sharpness")
+        check_fields(self, "q_eta_dot", bound="nonnegative")
 
 
 @dataclass(frozen=True)
@@ -107,10 +97,10 @@ class MuscleAnkleParams:
     contact_floor: float | None = 5.0
 
     def __post_init__(self) -> None:
-        _check_number(self, "kp", "integral_limit")
-        _check_number(self, "ki", "kd", "smoothing_time", allow_zero=True)
+        check_fields(self, "kp", "integral_limit")
+        check_fields(self, "ki", "kd", "smoothing_time", bound="nonnegative")
         if self.contact_floor is not None:
-            _check_number(self, "contact_floor", allow_zero=True)
+            check_fields(self, "contact_floor", bound="nonnegative")
 
 
 @dataclass(frozen=True)
@@ -160,4 +150,4 @@ class MuscleControl:
                 raise TypeError(
                     f"MuscleControl.{name} = {getattr(self, name)!r}: must be a {expected.__name__}"
                 )
-        _check_number(self, "map_sharpness")
+        check_fields(self, "map_sharpness")
