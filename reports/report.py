@@ -37,6 +37,8 @@ from logbalance.reports import figures
 from logbalance.reports import recoverable as rec
 from logbalance.reports import statistics as st
 from logbalance.reports.mcap_log import atomic_output
+from logbalance.systems.controller_params import SupervisorParams
+from logbalance.systems.fall_monitor import SETTLE_BAND
 
 RESULTS = "results.parquet"
 MANIFEST = "manifest.json"
@@ -338,28 +340,50 @@ def _edge_text(edge: float, beyond: float | None, which: str) -> str:
     return f"{which} edge between {_cm(lo)} and {_cm(hi)} cm"
 
 
-def _versus_paper(r: st.StabilizableRange) -> str:
-    """How the found range's edges compare with the paper's [-5, 9.6] cm."""
+def _versus_paper(
+    r: st.StabilizableRange, paper: tuple[float, float] = figures.PAPER_COM_RANGE, whose: str = "the paper's"
+) -> str:
+    """How the found range's edges compare with the paper's [-5, 9.6] cm (or another reference)."""
     words = []
-    for edge, beyond, paper, side, outward in (
-        (r.low, r.below, figures.PAPER_COM_RANGE[0], "lower", -1),
-        (r.high, r.above, figures.PAPER_COM_RANGE[1], "upper", 1),
+    for edge, beyond, ref, side, outward in (
+        (r.low, r.below, paper[0], "lower", -1),
+        (r.high, r.above, paper[1], "upper", 1),
     ):
-        if outward * (edge - paper) >= -1e-12:
-            words.append(f"{side} edge reaches the paper's {_cm(paper)} cm")
+        if outward * (edge - ref) >= -1e-12:
+            words.append(f"{side} edge reaches {whose} {_cm(ref)} cm")
         elif beyond is None:
-            words.append(f"the sweep stops short of the paper's {side} edge {_cm(paper)} cm")
+            words.append(f"the sweep stops short of {whose} {side} edge {_cm(ref)} cm")
         else:
-            words.append(f"{side} edge short of the paper's {_cm(paper)} cm")
+            words.append(f"{side} edge short of {whose} {_cm(ref)} cm")
     return ", ".join(words)
 
 
-def _range_row(sweep: _Sweep) -> _Row:
+def _settling(rows: pd.DataFrame) -> str:
+    """How the stabilized runs settle: median time to stay within SETTLE_BAND, COM_x sign changes."""
+    if not {"settle_time", "com_x_crossings"} <= set(rows.columns):
+        return ""
+    ok = rows[st.success_mask(rows)]
+    if not len(ok):
+        return ""
+    t, crossings = ok["settle_time"].astype(float), ok["com_x_crossings"].astype(float)
+    return (
+        f"; stabilized runs settle (|COM_x| < {1e3 * SETTLE_BAND:g} mm for good) in median "
+        f"{t.median():.2g} s (max {t.max():.2g} s) with median {crossings.median():.0f} COM_x sign changes"
+    )
+
+
+def _range_row(sweep: _Sweep, case1_band: float | None = None) -> _Row:
+    """An IC sweep's headline row; with ``case1_band`` [m] (the muscle row) compared with the Case 1 band."""
     r = sweep.found
     if r.found:
         value = f"[{_cm(r.low)}, {_cm(r.high)}] cm"
         note = f"{_edge_text(r.low, r.below, 'lower')}; {_edge_text(r.high, r.above, 'upper')}"
-        note += f"; sweep step {_cm(r.resolution)} cm; {_versus_paper(r)}"
+        versus = (
+            _versus_paper(r)
+            if case1_band is None
+            else _versus_paper(r, (-case1_band, case1_band), "Case 1's")
+        )
+        note += f"; sweep step {_cm(r.resolution)} cm; {versus}{_settling(sweep.rows)}"
     else:
         value, note = f"none: COM_x = {_cm(r.center)} cm is not stabilized", ""
     if r.isolated:
@@ -459,7 +483,9 @@ def _muscle_study(manifest: dict[str, Any]) -> bool:
     return lookup(manifest, "muscles.enabled") is True
 
 
-def _headline(doc: _Doc, parts: _Parts, sweeps: list[_Sweep], muscle: bool = False) -> None:
+def _headline(
+    doc: _Doc, parts: _Parts, sweeps: list[_Sweep], manifest: dict[str, Any], muscle: bool = False
+) -> None:
     """The paper's rows; a muscle study answers the muscle row with its sweeps, and labels its kicks."""
     rows: list[tuple[str, str, _Row]] = [
         ("flat-ground posture controller, COM_x(0) = 0.005 m", "fails", _baseline_row(parts))
@@ -470,7 +496,7 @@ def _headline(doc: _Doc, parts: _Parts, sweeps: list[_Sweep], muscle: bool = Fal
         (name, paper, None)
     ]
     kick_groups = _groups(parts.kicked) if len(parts.kicked) else [("", parts.kicked)]
-    who = "muscle controller" if muscle else ""
+    who = "muscle controller" if muscle and len(parts.kicked) else ""
     for label, group in kick_groups:
         tag = ", ".join(x for x in (who, label) if x)
         rows.append(
@@ -487,8 +513,11 @@ def _headline(doc: _Doc, parts: _Parts, sweeps: list[_Sweep], muscle: bool = Fal
     ]
     muscle_name, muscle_paper = "muscle controller, no disturbance", "stabilizes Case 1 and slightly beyond"
     if muscle and sweeps:
+        band = lookup(manifest, "controller.supervisor.com_enter_case2")
+        band = float(band) if isinstance(band, int | float) else SupervisorParams().com_enter_case2
         rows += [
-            (muscle_name + (f" ({s.label})" if s.label else ""), muscle_paper, _range_row(s)) for s in sweeps
+            (muscle_name + (f" ({s.label})" if s.label else ""), muscle_paper, _range_row(s, band))
+            for s in sweeps
         ]
     else:
         rows.append((muscle_name, muscle_paper, _muscle_row(parts.rows)))
@@ -985,7 +1014,7 @@ def write_report(
         f"{len(parts.baseline)} on the flat-ground baseline, {parts.errors} lost by the harness. "
         "Every number is read from the study's files; nothing is simulated here."
     )
-    _headline(doc, parts, sweeps, _muscle_study(study.manifest))
+    _headline(doc, parts, sweeps, study.manifest, _muscle_study(study.manifest))
     written = _recoverable_section(doc, sweeps, study.manifest, recoverable, fig_dir) if recoverable else []
     _outcomes_section(doc, parts)
     _torque_section(doc, parts)

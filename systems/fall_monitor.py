@@ -13,7 +13,12 @@ Fallen, physically (checked in this order; the first that holds is the reason):
 A fallen instance is latched and its ``frozen`` output goes to 1, so the plant
 stops it and it neither slows nor breaks the rest of its batch. The metrics
 are raw quantities (peaks, times, the final window's extremes) so that a
-report can apply any stabilization criterion afterwards.
+report can apply any stabilization criterion afterwards. Two describe how a
+recovery settles (the paper: the muscle controller is "more oscillatory" and
+back "after about 5 seconds"): ``settle_time``, the last time |COM_x| was
+above SETTLE_BAND, and ``com_x_crossings``, how often COM_x changed sign
+between excursions beyond CROSSING_BAND (a hysteresis, so the convergence to
+0 +- 1e-12 m counts no crossings).
 """
 
 from __future__ import annotations
@@ -67,9 +72,16 @@ METRICS = (
     "window_max_beta_tilde",
     "early_max_com_x",
     "late_max_com_x",
+    "settle_time",
+    "com_x_crossings",
+    "com_x_sign",
     "samples",
 )
 M = {name: i for i, name in enumerate(METRICS)}
+#: |COM_x| [m] within which a run counts as settled, for ``settle_time``.
+SETTLE_BAND = 2e-3
+#: |COM_x| [m] an excursion must exceed to count for ``com_x_crossings``.
+CROSSING_BAND = 5e-4
 
 
 @dataclass(frozen=True)
@@ -227,6 +239,11 @@ class FallMonitor(BatchedSystem):
         m[k, M["theta_min"]] = np.minimum(m[k, M["theta_min"]], x[k, 0])
         m[k, M["theta_max"]] = np.maximum(m[k, M["theta_max"]], x[k, 0])
         m[k, M["tracking_sq"]] += h * (x[k, 0] - theta_des[k]) ** 2
+        m[k & (np.abs(com_x) > SETTLE_BAND), M["settle_time"]] = t
+        side = np.where(np.abs(com_x) > CROSSING_BAND, np.sign(com_x), 0.0)
+        crossed = k & (side != 0) & (m[:, M["com_x_sign"]] != 0) & (side != m[:, M["com_x_sign"]])
+        m[crossed, M["com_x_crossings"]] += 1
+        m[k & (side != 0), M["com_x_sign"]] = side[k & (side != 0)]
         m[k, M["samples"]] += 1
         if t >= self._window_start - 1e-12:
             half = "late_max_com_x" if t >= self._window_mid - 1e-12 else "early_max_com_x"

@@ -275,11 +275,14 @@ class BatchSimulator:
         sup = self.controller.supervisor
         com_band = sup.com_enter_case2 if s.com_band is None else s.com_band
         beta_band = sup.beta_enter_case3 if s.beta_band is None else s.beta_band
-        table = pd.DataFrame(metrics, columns=METRICS).drop(columns=["prev_case", "case2_episode", "samples"])
+        table = pd.DataFrame(metrics, columns=METRICS).drop(
+            columns=["prev_case", "case2_episode", "com_x_sign", "samples"]
+        )
         table["fallen"] = table["fallen"].astype(bool)
         # The final window's extremes mean nothing for a run that fell before it ended.
         window = ["window_max_com_x", "window_max_beta_tilde", "early_max_com_x", "late_max_com_x"]
-        table.loc[table["fallen"], window] = np.nan
+        table.loc[table["fallen"], [*window, "settle_time"]] = np.nan
+        table["com_x_crossings"] = table["com_x_crossings"].astype(int)
         table["fall_reason"] = [FALL_REASONS[int(c)] for c in table["fall_reason"]]
         table["switches"] = table["switches"].astype(int)
         table["final_case"] = metrics[:, M["prev_case"]].astype(int)

@@ -173,3 +173,20 @@ def test_muscle_figure_writes_png_and_svg(tmp_path):
 
     png, svg = muscle_figure(0.01, tmp_path, horizon=0.2)
     assert png.stat().st_size > 10_000 and svg.read_text().lstrip().startswith("<?xml")
+
+
+def test_muscle_controller_settles_later_and_oscillates_more_than_the_torque_controller():
+    """The paper: the muscle controller is "more oscillatory" and back "after about 5 seconds"."""
+    from logbalance.systems.fall_monitor import SETTLE_BAND
+
+    x0 = np.array([rigid_lean(0.01, P), rigid_lean(0.25, P)])
+    torque = BatchSimulator(body=P, batch_size=2, horizon=4.0).run(x0).metrics
+    muscle = BatchSimulator(body=P, batch_size=2, horizon=7.0, muscles=ON).run(x0).metrics
+    assert torque["stabilized"][0] and muscle["stabilized"][0]
+    assert 0.1 < torque["settle_time"][0] < 3.0 and torque["com_x_crossings"][0] <= 3
+    assert 3.0 < muscle["settle_time"][0] < 6.9
+    assert muscle["com_x_crossings"][0] >= 5 * max(torque["com_x_crossings"][0], 1)
+    # After settle_time the run never leaves the band again (checked on the final state).
+    assert abs(muscle["final_COM_x"][0]) < SETTLE_BAND
+    # A fall has no settling time.
+    assert torque["fallen"][1] and np.isnan(torque["settle_time"][1])
