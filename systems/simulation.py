@@ -144,8 +144,14 @@ class BatchSimulator:
         self.body, self.controller, self.horizon = body, controller, horizon
         self.batch_size, self.integrator, self.stabilization = batch_size, integrator, stabilization
         self.muscles = muscles
-        window = dict(
-            window_start=horizon - stabilization.window, window_mid=horizon - stabilization.window / 2
+        loop = dict(
+            body=body,
+            controller=controller,
+            batch_size=batch_size,
+            max_kicks=max_kicks,
+            criteria=criteria,
+            window_start=horizon - stabilization.window,
+            window_mid=horizon - stabilization.window / 2,
         )
         if muscles.enabled:
             if controller_diagram is not None:
@@ -153,25 +159,9 @@ class BatchSimulator:
             # Imported here: the muscle loop is optional and imports the torque loop's pieces.
             from logbalance.systems.muscle_closed_loop import build_muscle_closed_loop
 
-            self.diagram = build_muscle_closed_loop(
-                body=body,
-                controller=controller,
-                muscles=muscles,
-                batch_size=batch_size,
-                max_kicks=max_kicks,
-                criteria=criteria,
-                **window,
-            )
+            self.diagram = build_muscle_closed_loop(muscles=muscles, **loop)
         else:
-            self.diagram = build_closed_loop(
-                body=body,
-                controller=controller,
-                batch_size=batch_size,
-                max_kicks=max_kicks,
-                criteria=criteria,
-                controller_diagram=controller_diagram,
-                **window,
-            )
+            self.diagram = build_closed_loop(controller_diagram=controller_diagram, **loop)
         self.plant = self.diagram.GetSubsystemByName("plant")
         self.monitor = self.diagram.GetSubsystemByName("monitor")
         ctrl = self.diagram.GetSubsystemByName("controller")
