@@ -812,7 +812,9 @@ def _sweep_limits(sweep: _Sweep, manifest: dict[str, Any]) -> str:
 
 
 def _bracket(edge: float, beyond: float) -> str:
-    return f"{_cm(edge)} cm" + (f" (not found at {_cm(beyond)})" if np.isfinite(beyond) else " (outer point)")
+    """An edge of the recoverable set [m] in cm to 0.1 mm, with where the search stopped finding."""
+    found = f"{100 * edge:.2f} cm"
+    return found + (f" (not found at {100 * beyond:.2f})" if np.isfinite(beyond) else " (outer point)")
 
 
 def _recoverable_section(

@@ -17,18 +17,10 @@ import math
 from dataclasses import dataclass, field, fields
 
 from logbalance.plants.human_limits import TorqueLimits
+from logbalance.plants.validation import check_fields
 
 DESIGN_MODELS = ("paper", "linearized")
-
-
-def _check_positive(obj: object, *names: str, allow_zero: bool = False) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise ValueError(f"{type(obj).__name__}.{name} = {value!r}: must be a finite number")
-        if value < 0 or (value == 0 and not allow_zero):
-            bound = ">= 0" if allow_zero else "> 0"
-            raise ValueError(f"{type(obj).__name__}.{name} = {value!r}: must be {bound}")
+CASE2_MODELS = ("com", "torso")
 
 
 @dataclass(frozen=True)
@@ -55,37 +47,69 @@ class Case1Params:
     hip_kd: float = 150.0
 
     def __post_init__(self) -> None:
-        _check_positive(self, "q_com", "r_contact", "hip_kp")
-        _check_positive(self, "q_com_dot", "hip_kd", allow_zero=True)
+        check_fields(self, "q_com", "r_contact", "hip_kp")
+        check_fields(self, "q_com_dot", "hip_kd", bound="nonnegative")
 
 
 @dataclass(frozen=True)
 class Case2Params:
-    """Case 2: an aggressive hip LQR on COM_x'' = C1 tau2, and Eq. (ankle_nl) at the ankle.
+    """Case 2: an aggressive hip LQR driving the COM, and Eq. (ankle_nl) at the ankle.
 
     Attributes
     ----------
+    model : str
+        The LQR's design model (CASE2_MODELS). "com": the paper's literal
+        COM_x'' = C1 tau2 on [COM_x, COM_x_dot]. "torso": Case 3's model with
+        tau2 as its only input (the contact held where it is),
+        beta_tilde'' = C3 tau2, COM_x'' = (g/L) COM_x + C1 tau2, on
+        [beta_tilde, beta_tilde_dot, COM_x, COM_x_dot], so that the LQR trades
+        the COM's recovery against the torso's excursion.
     q_com, q_com_dot : float
         LQR weights on COM_x [1/m^2] and COM_x_dot [s^2/m^2].
+    q_beta, q_beta_dot : float
+        LQR weights on beta_tilde [1/rad^2] and its rate [s^2/rad^2]; used
+        only by the "torso" model.
     r_tau2 : float
         LQR weight on tau2 [1/(N m)^2]. The paper: state weights ~1e8 times it.
     c2 : float
         The constant C2 of Eq. (ankle_nl) [rad], >= 0: an extra foot tilt that
-        moves the contact beyond the desired COM.
+        moves the contact beyond the desired COM. The default 0.5 is not the
+        paper's "small" constant: with the theta_des clip at pi/6 it makes
+        Case 2's ankle all but bang-bang (contact as far beyond the COM as the
+        clip allows), which the weak ankle PID needs (docs/controller.md);
+        0.05 is the small value used before.
     preview : float
         How far ahead [s] the LQR's closed-loop model is run to give COM_x_des
-        (the paper's "closed-loop optimal state"), >= 0; 0 uses the present COM_x.
+        (the paper's "closed-loop optimal state"), >= 0; 0 (default) uses the
+        present COM_x.
     """
 
+    model: str = "com"
     q_com: float = 1e8
     q_com_dot: float = 1e6
+    q_beta: float = 0.0
+    q_beta_dot: float = 0.0
+    contact_ratio: float = 0.0
     r_tau2: float = 1.0
-    c2: float = 0.05
-    preview: float = 0.05
+    c2: float = 0.5
+    preview: float = 0.0
 
     def __post_init__(self) -> None:
-        _check_positive(self, "q_com", "r_tau2")
-        _check_positive(self, "q_com_dot", "c2", "preview", allow_zero=True)
+        if self.model not in CASE2_MODELS:
+            known = ", ".join(CASE2_MODELS)
+            raise ValueError(f"Case2Params.model = {self.model!r}: must be one of {known}")
+        check_fields(self, "q_com", "r_tau2")
+        check_fields(
+            self, "q_com_dot", "q_beta", "q_beta_dot", "contact_ratio", "c2", "preview", bound="nonnegative"
+        )
+        if self.model == "torso":
+            if not self.q_beta > 0:
+                raise ValueError(f"Case2Params.q_beta = {self.q_beta!r}: the torso model needs it > 0")
+            if abs(self.contact_ratio - 1.0) < 1e-3:
+                raise ValueError(
+                    f"Case2Params.contact_ratio = {self.contact_ratio!r}: "
+                    "at 1 the torso model is not controllable"
+                )
 
 
 @dataclass(frozen=True)
@@ -104,16 +128,16 @@ class Case3Params:
         Weight on x_contact [1/m^2]. The paper: state weights 10-100 times the inputs'.
     """
 
-    q_beta: float = 100.0
-    q_beta_dot: float = 10.0
-    q_com: float = 100.0
-    q_com_dot: float = 10.0
+    q_beta: float = 250.0
+    q_beta_dot: float = 75.0
+    q_com: float = 3.0
+    q_com_dot: float = 12.5
     r_tau2: float = 1e-3
-    r_contact: float = 1.0
+    r_contact: float = 7.0
 
     def __post_init__(self) -> None:
-        _check_positive(self, "q_beta", "q_com", "r_tau2", "r_contact")
-        _check_positive(self, "q_beta_dot", "q_com_dot", allow_zero=True)
+        check_fields(self, "q_beta", "q_com", "r_tau2", "r_contact")
+        check_fields(self, "q_beta_dot", "q_com_dot", bound="nonnegative")
 
 
 @dataclass(frozen=True)
@@ -146,10 +170,10 @@ class AnklePIDParams:
     contact_floor: float | None = 5.0
 
     def __post_init__(self) -> None:
-        _check_positive(self, "kp", "integral_limit")
-        _check_positive(self, "ki", "kd", allow_zero=True)
+        check_fields(self, "kp", "integral_limit")
+        check_fields(self, "ki", "kd", bound="nonnegative")
         if self.contact_floor is not None:
-            _check_positive(self, "contact_floor", allow_zero=True)
+            check_fields(self, "contact_floor", bound="nonnegative")
 
 
 @dataclass(frozen=True)
@@ -164,22 +188,47 @@ class SupervisorParams:
         1     3   |beta_tilde| > beta_enter_case3
         2     1   |COM_x| < com_exit_case2 and |beta_tilde| < beta_exit_case3
         2     3   |COM_x| < com_exit_case2 (torso still off)
-        3     2   |COM_x| > com_enter_case2
+        3     2   |COM_x| > com_return_case2 (None: com_enter_case2)
         3     1   |beta_tilde| < beta_exit_case3
+
+    with two minimum dwell times (a hysteresis in time against the 2 <-> 3
+    chatter): Case 2 is left only after dwell_case2 in it, and Case 3 for
+    Case 2 only after dwell_case3 in it. 0 (the default of both) is the plain
+    table.
 
     Attributes
     ----------
     com_enter_case2, com_exit_case2 : float  [m], exit < enter
     beta_enter_case3, beta_exit_case3 : float  [rad], exit < enter
+    com_return_case2 : float or None
+        [m], > com_exit_case2: the COM_x that sends Case 3 back to Case 2;
+        None (default) is com_enter_case2, the threshold of Case 1.
+    dwell_case2, dwell_case3 : float  [s], >= 0
     """
 
     com_enter_case2: float = 0.02
     com_exit_case2: float = 0.01
     beta_enter_case3: float = 0.15
     beta_exit_case3: float = 0.05
+    com_return_case2: float | None = None
+    dwell_case2: float = 0.0
+    dwell_case3: float = 0.0
+
+    @property
+    def com_return_threshold(self) -> float:
+        """|COM_x| [m] above which Case 3 returns to Case 2."""
+        return self.com_enter_case2 if self.com_return_case2 is None else self.com_return_case2
 
     def __post_init__(self) -> None:
-        _check_positive(self, "com_enter_case2", "com_exit_case2", "beta_enter_case3", "beta_exit_case3")
+        check_fields(self, "com_enter_case2", "com_exit_case2", "beta_enter_case3", "beta_exit_case3")
+        check_fields(self, "dwell_case2", "dwell_case3", bound="nonnegative")
+        if self.com_return_case2 is not None:
+            check_fields(self, "com_return_case2")
+            if self.com_return_case2 <= self.com_exit_case2:
+                raise ValueError(
+                    f"SupervisorParams.com_return_case2 = {self.com_return_case2}: must be above "
+                    f"com_exit_case2 = {self.com_exit_case2} (hysteresis)"
+                )
         if self.com_exit_case2 >= self.com_enter_case2:
             raise ValueError(
                 f"SupervisorParams.com_exit_case2 = {self.com_exit_case2}: must be below "
@@ -227,7 +276,7 @@ class ControllerParams:
     torque_limits: TorqueLimits | None = None
 
     def __post_init__(self) -> None:
-        _check_positive(self, "control_period")
+        check_fields(self, "control_period")
         if self.design_model not in DESIGN_MODELS:
             known = ", ".join(DESIGN_MODELS)
             raise ValueError(f"ControllerParams.design_model = {self.design_model!r}: must be one of {known}")

@@ -97,9 +97,10 @@ class LqrGains:
     ----------
     case1 : (1, 2) array
         x_contact_des = -K [COM_x, COM_x_dot].
-    case2 : (1, 2) array
-        tau2 - tau2_eq = -K [COM_x, COM_x_dot].
-    case2_closed_loop : (2, 2) array
+    case2 : (1, 2) or (1, 4) array
+        tau2 - tau2_eq = -K [COM_x, COM_x_dot] (model "com") or
+        -K [beta_tilde, beta_tilde_dot, COM_x, COM_x_dot] (model "torso").
+    case2_closed_loop : (2, 2) or (4, 4) array
         A - B K of Case 2's model, run forward to give COM_x_des.
     case3 : (2, 4) array
         [tau2 - tau2_eq, x_contact_des] = -K [beta_tilde, beta_tilde_dot, COM_x, COM_x_dot].
@@ -120,9 +121,29 @@ def case1_model(k: ReducedConstants) -> tuple[np.ndarray, np.ndarray]:
     return a, b
 
 
-def case2_model(k: ReducedConstants) -> tuple[np.ndarray, np.ndarray]:
-    """COM_x'' = C1 tau2: state [COM_x, COM_x_dot], input tau2."""
-    return np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [k.C1]])
+def case2_model(
+    k: ReducedConstants, model: str = "com", contact_ratio: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Case 2's design model (Case2Params.model), input tau2.
+
+    "com": COM_x'' = C1 tau2 on [COM_x, COM_x_dot] (the paper's).
+    "torso": Case 3's model with tau2 its only input and the contact where
+    the ankle puts it, x_contact = contact_ratio COM_x:
+    beta_tilde'' = C3 tau2, COM_x'' = (g/L)(1 - contact_ratio) COM_x + C1 tau2,
+    on [beta_tilde, beta_tilde_dot, COM_x, COM_x_dot]. At contact_ratio = 1
+    (the contact under the COM, gravity cancelled as in the paper's Case 2)
+    the torso and the COM are one double integrator twice over and not
+    controllable apart; below 1 the hip must hold the pendulum by swinging
+    the torso, above 1 (the contact beyond the COM, as Eq. (ankle_nl)'s C2
+    intends) gravity helps and the LQR brakes the torso as it brings the COM back.
+    """
+    if model == "com":
+        return np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [k.C1]])
+    if model == "torso":
+        a, b = case3_model(k)
+        a[3, 2] = k.g_over_L * (1.0 - contact_ratio)
+        return a, b[:, :1]
+    raise ValueError(f"unknown Case 2 model {model!r}")
 
 
 def case3_model(k: ReducedConstants) -> tuple[np.ndarray, np.ndarray]:
@@ -143,8 +164,9 @@ def lqr_gains(p: BodyParams, controller: ControllerParams) -> LqrGains:
     c1, c2, c3 = controller.case1, controller.case2, controller.case3
     a1, b1 = case1_model(k)
     k1, _ = LinearQuadraticRegulator(a1, b1, np.diag([c1.q_com, c1.q_com_dot]), np.array([[c1.r_contact]]))
-    a2, b2 = case2_model(k)
-    k2, _ = LinearQuadraticRegulator(a2, b2, np.diag([c2.q_com, c2.q_com_dot]), np.array([[c2.r_tau2]]))
+    a2, b2 = case2_model(k, c2.model, c2.contact_ratio)
+    q2 = [c2.q_com, c2.q_com_dot] if c2.model == "com" else [c2.q_beta, c2.q_beta_dot, c2.q_com, c2.q_com_dot]
+    k2, _ = LinearQuadraticRegulator(a2, b2, np.diag(q2), np.array([[c2.r_tau2]]))
     a3, b3 = case3_model(k)
     k3, _ = LinearQuadraticRegulator(
         a3,

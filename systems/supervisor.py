@@ -2,7 +2,10 @@
 
 It samples the plant's state at the control period and keeps the active case
 (1, 2 or 3) per instance as discrete state; its output changes only at
-samples. The transition table is SupervisorParams' docstring.
+samples. The transition table is SupervisorParams' docstring. A second
+discrete state holds how long each instance has been in its case (for the
+minimum dwell times; it starts at infinity, so an instance that starts in a
+case may leave it at once).
 """
 
 from __future__ import annotations
@@ -15,17 +18,29 @@ from logbalance.systems.batched import BatchedSystem
 from logbalance.systems.controller_params import SupervisorParams
 
 
-def next_case(case: np.ndarray, com_x: np.ndarray, beta_tilde: np.ndarray, s: SupervisorParams) -> np.ndarray:
-    """One step of the transition table, elementwise over instances."""
+def next_case(
+    case: np.ndarray,
+    com_x: np.ndarray,
+    beta_tilde: np.ndarray,
+    s: SupervisorParams,
+    dwell: np.ndarray | None = None,
+) -> np.ndarray:
+    """One step of the transition table, elementwise over instances.
+
+    ``dwell`` is how long [s] each instance has been in its present case
+    (None: long enough for any dwell). Case 2 is left only after
+    ``s.dwell_case2`` in it, Case 3 for Case 2 only after ``s.dwell_case3``.
+    """
     c, b = np.abs(com_x), np.abs(beta_tilde)
+    dwell = np.full(np.shape(case), np.inf) if dwell is None else np.asarray(dwell)
     new = case.copy()
     in1, in2, in3 = case == 1, case == 2, case == 3
     new[in1 & (b > s.beta_enter_case3)] = 3
     new[in1 & (c > s.com_enter_case2)] = 2  # falling beats a bent torso
-    back = in2 & (c < s.com_exit_case2)
+    back = in2 & (c < s.com_exit_case2) & (dwell >= s.dwell_case2 - 1e-9)
     new[back] = np.where(b[back] < s.beta_exit_case3, 1, 3)
     new[in3 & (b < s.beta_exit_case3)] = 1
-    new[in3 & (c > s.com_enter_case2)] = 2
+    new[in3 & (c > s.com_return_threshold) & (dwell >= s.dwell_case3 - 1e-9)] = 2
     return new
 
 
@@ -37,13 +52,18 @@ class CaseSupervisor(BatchedSystem):
         self.params = params
         self.declare_input("state", 6)
         self._case = self.DeclareDiscreteState(np.ones(self.batch_size))
+        self._dwell = self.DeclareDiscreteState(np.full(self.batch_size, np.inf))
         self.DeclareStateOutputPort("case", self._case)
 
         def update(context, discrete_state):
             x = self.read(context, "state")
             com_x = dynamics.com(x[:, :3], x[:, 3:], body)[:, 0]
             case = context.get_discrete_state(self._case).get_value()
-            new = next_case(case, com_x, x[:, 2] - body.beta0, params)
+            dwell = context.get_discrete_state(self._dwell).get_value()
+            new = next_case(case, com_x, x[:, 2] - body.beta0, params, dwell)
             discrete_state.get_mutable_vector(self._case).SetFromVector(new)
+            discrete_state.get_mutable_vector(self._dwell).SetFromVector(
+                np.where(new == case, dwell + period, 0.0)
+            )
 
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, update)

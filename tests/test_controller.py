@@ -13,6 +13,7 @@ from logbalance.plants import BodyParams, dynamics, equilibrium
 from logbalance.plants.initial_conditions import foot_roll, initial_state, rigid_lean
 from logbalance.systems.controller_params import (
     AnklePIDParams,
+    Case2Params,
     ControllerParams,
     SupervisorParams,
 )
@@ -67,6 +68,56 @@ def test_each_case_model_is_stabilized_by_its_gain():
         assert np.max(np.linalg.eigvals(a - b @ k).real) < 0
 
 
+TORSO = Case2Params(model="torso", q_beta=1e4, q_beta_dot=1e4, contact_ratio=1.5)
+
+
+def test_case2_torso_model_gain_is_drakes_lqr_on_the_augmented_model():
+    from logbalance.systems.design_models import case2_model, case3_model
+
+    g = lqr_gains(P, ControllerParams(case2=TORSO))
+    k = g.constants
+    a, b = case2_model(k, "torso", TORSO.contact_ratio)
+    a3, b3 = case3_model(k)
+    np.testing.assert_array_equal(b, b3[:, :1])  # Case 3's model with tau2 its only input
+    assert a[3, 2] == pytest.approx(k.g_over_L * (1 - TORSO.contact_ratio))
+    q = np.diag([TORSO.q_beta, TORSO.q_beta_dot, TORSO.q_com, TORSO.q_com_dot])
+    expected, _ = LinearQuadraticRegulator(a, b, q, np.array([[TORSO.r_tau2]]))
+    assert g.case2.shape == (1, 4)
+    np.testing.assert_allclose(g.case2, expected, rtol=1e-12)
+    np.testing.assert_allclose(g.case2_closed_loop, a - b @ expected, rtol=1e-12)
+    assert np.max(np.linalg.eigvals(g.case2_closed_loop).real) < 0
+    # With the contact beyond the COM the LQR brakes the torso (tau2 opposes beta_tilde_dot) ...
+    assert g.case2[0, 1] > 0
+    # ... and with the contact held it can only hold the COM by swinging the torso further.
+    held = lqr_gains(P, ControllerParams(case2=Case2Params(model="torso", q_beta=1e4, q_beta_dot=1e4)))
+    assert held.case2[0, 1] < 0
+
+
+def test_case2_torso_model_needs_a_controllable_design():
+    with pytest.raises(ValueError, match="not controllable"):
+        Case2Params(model="torso", q_beta=1.0, contact_ratio=1.0)
+    with pytest.raises(ValueError, match="needs it > 0"):
+        Case2Params(model="torso")
+    with pytest.raises(ValueError, match="Case2Params.model = 'magic'"):
+        Case2Params(model="magic")
+
+
+def test_case2_planner_applies_the_torso_gain_in_case2():
+    params = ControllerParams(case2=TORSO)
+    g = lqr_gains(P, params)
+    eq = equilibrium(P)
+    x = eq.state + np.array([-0.1, 0.02, -0.05, 0.3, 0.2, -0.4])
+    diagram = build_switched_controller(body=P, params=params)
+    ctx = diagram.CreateDefaultContext()
+    diagram.GetSubsystemByName("sample").GetMyMutableContextFromRoot(ctx).SetDiscreteState(x)
+    diagram.GetSubsystemByName("supervisor").GetMyMutableContextFromRoot(ctx).SetDiscreteState(0, [2.0])
+    diagram.get_input_port(0).FixValue(ctx, x)
+    com = dynamics.com(x[None, :3], x[None, 3:], P)[0]
+    s = np.array([x[2] - P.beta0, x[5], com[0], com[2]])
+    tau2 = diagram.GetOutputPort("tau").Eval(ctx)[1]
+    assert tau2 == pytest.approx(eq.tau[1] - g.case2[0] @ s, rel=1e-12)
+
+
 # -- the nonlinear maps and the supervisor -------------------------------------
 
 
@@ -99,6 +150,34 @@ def test_supervisor_transition_table():
     beta = np.array([straight, bent, half, straight, bent, straight, straight, straight, half, half, half])
     expected = [2, 3, 1, 1, 3, 2, 2, 1, 3, 1, 3]
     np.testing.assert_array_equal(next_case(cases.astype(float), com, beta, s), expected)
+
+
+def test_supervisor_dwell_times_hold_cases_2_and_3():
+    s = SupervisorParams(dwell_case2=0.1, dwell_case3=0.2)
+    big, small = 0.03, 0.005
+    cases = np.array([2.0, 2.0, 3.0, 3.0, 1.0])
+    com = np.array([small, small, big, big, big])
+    beta = np.array([0.0, 0.0, 0.1, 0.1, 0.0])  # Case 3's torso between its exit and entry
+    dwell = np.array([0.05, 0.1, 0.1, 0.2, 0.0])
+    # Case 2 left only after 0.1 s in it; Case 3 for Case 2 only after 0.2 s; Case 1 at once;
+    # a straight torso ends Case 3 at once.
+    np.testing.assert_array_equal(next_case(cases, com, beta, s, dwell), [2, 1, 3, 2, 2])
+    np.testing.assert_array_equal(next_case(cases, com, beta, s), [1, 1, 2, 2, 2])  # no dwell given
+    assert next_case(np.array([3.0]), np.array([small]), np.array([0.0]), s, np.array([0.0]))[0] == 1
+
+
+def test_supervisor_counts_the_dwell_in_its_state():
+    from pydrake.systems.analysis import Simulator
+
+    from logbalance.systems.supervisor import CaseSupervisor
+
+    sup = CaseSupervisor(P, SupervisorParams(dwell_case3=0.005), 1e-3)
+    simulator = Simulator(sup)
+    ctx = simulator.get_mutable_context()
+    sup.get_input_port(0).FixValue(ctx, rigid_lean(0.03, P))  # far out: Case 2
+    simulator.AdvanceTo(0.0025)  # samples at 0 (1 -> 2, dwell reset), 1 ms and 2 ms
+    assert ctx.get_discrete_state(0).get_value()[0] == 2
+    assert ctx.get_discrete_state(1).get_value()[0] == pytest.approx(2e-3)
 
 
 # -- the controller and the closed loop ----------------------------------------
@@ -195,6 +274,26 @@ def test_one_kick_passes_through_the_cases_in_order(force):
     assert len(kicked) == 100
 
 
+def test_a_100_n_kick_is_recovered_by_the_defaults_and_not_by_the_previous_case2_case3():
+    """Issue 3: C2 = 0.5 rad, no preview and the torso-damping Case 3 recover a kick the old ones did not."""
+    from logbalance.systems.controller_params import Case3Params
+
+    previous = ControllerParams(
+        case2=Case2Params(c2=0.05, preview=0.05),
+        case3=Case3Params(q_beta=100.0, q_beta_dot=10.0, q_com=100.0, q_com_dot=10.0, r_contact=1.0),
+    )
+    kick = np.array([[[1.0, 1.1, 100.0, 0.0]]])
+    x0 = equilibrium(P).state[None]
+    new = BatchSimulator(body=P, batch_size=1, horizon=6.0).run(x0, kick, record=[0])
+    old = BatchSimulator(body=P, controller=previous, batch_size=1, horizon=6.0).run(x0, kick).metrics.iloc[0]
+    m, case = new.metrics.iloc[0], new.trajectories[0]["case"].to_numpy()
+    assert m["stabilized"], m
+    visited = case[np.r_[True, case[1:] != case[:-1]]]
+    assert list(visited[:3]) == [1, 2, 3] and visited[-1] == 1, visited
+    assert 0 < m["case2_longest"] < 1.0
+    assert old["fallen"] and old["fall_reason"] in ("hip_flexion", "ankle_dorsiflexion"), old
+
+
 def test_flat_ground_baseline_fails_where_the_switched_controller_does_not():
     """The paper: a flat-ground posture controller fails even from COM_x(0) = 5 mm."""
     x0 = rigid_lean(0.005, P)[None]
@@ -245,6 +344,7 @@ def test_foot_roll_family_and_unknown_family():
         (lambda: ControllerParams(control_period=0.0), "ControllerParams.control_period = 0.0: must be > 0"),
         (lambda: ControllerParams(design_model="magic"), "ControllerParams.design_model = 'magic'"),
         (lambda: AnklePIDParams(kp=-1.0), "AnklePIDParams.kp = -1.0: must be > 0"),
+        (lambda: SupervisorParams(dwell_case2=-0.1), "SupervisorParams.dwell_case2 = -0.1: must be >= 0"),
         (
             lambda: SupervisorParams(com_enter_case2=0.01, com_exit_case2=0.02),
             "SupervisorParams.com_exit_case2 = 0.02: must be below",

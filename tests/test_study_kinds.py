@@ -237,8 +237,14 @@ def test_report_draws_each_ic_sweep_inside_the_recoverable_range_of_its_limits(t
     text = files.markdown.read_text()
     assert "## Inside the physically recoverable set" in text
     # human: 6 cm of the 15 cm recoverable interval; none: 8 cm of the widest (human_2x, 18 cm).
-    assert "| human | [-3, 3] cm | [-5 cm (not found at -5.5), 10 cm (not found at 10.5)] | 40 % |" in text
-    assert "| none | [-4, 4] cm | [-6 cm (not found at -6.5), 12 cm (outer point)] (limits human_2x" in text
+    assert (
+        "| human | [-3, 3] cm | [-5.00 cm (not found at -5.50), 10.00 cm (not found at 10.50)] | 40 % |"
+        in text
+    )
+    assert (
+        "| none | [-4, 4] cm | [-6.00 cm (not found at -6.50), 12.00 cm (outer point)] (limits human_2x"
+        in text
+    )
     assert "| 44 % |" in text
     assert (tmp_path / "ic" / "figures" / "recoverable_ranges.png").stat().st_size > 5000
 
