@@ -15,7 +15,17 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("study", ["paper_ic_sweep", "paper_kicks"])
+@pytest.mark.parametrize(
+    "study",
+    [
+        "paper_ic_sweep",
+        "paper_kicks",
+        "paper_ic_sweep_human",
+        "paper_kicks_human",
+        "muscle_case1",
+        "muscle_kicks",
+    ],
+)
 def test_rerun_of_the_committed_reproduction_gives_the_same_numbers(tmp_path, study):
     committed = ROOT / "reports" / "reproduction" / study / "results.parquet"
     spec = load_spec(ROOT / "studies" / f"{study}.toml")
@@ -23,3 +33,13 @@ def test_rerun_of_the_committed_reproduction_gives_the_same_numbers(tmp_path, st
         run_study(spec, tmp_path / study, executor=executor, progress=False)
     fresh = comparable(pd.read_parquet(tmp_path / study / "results.parquet"))
     pd.testing.assert_frame_equal(fresh, comparable(pd.read_parquet(committed)), check_exact=True)
+
+
+def test_committed_paired_study_agrees_with_its_unpaired_original():
+    """paper_kicks_human's unlimited rows are paper_kicks run for run (common random numbers; files only)."""
+    here = ROOT / "reports" / "reproduction"
+    human = pd.read_parquet(here / "paper_kicks_human" / "results.parquet")
+    paper = pd.read_parquet(here / "paper_kicks" / "results.parquet")
+    unlimited = human[human["controller.torque_limits"] == "none"].reset_index(drop=True)
+    for column in ("kick1_F_x", "kick2_t", "stabilized", "fall_reason", "peak_tau2"):
+        pd.testing.assert_series_equal(unlimited[column], paper[column], check_names=False)

@@ -1,12 +1,32 @@
 #!/usr/bin/env bash
-# Regenerate the committed reproduction report: the paper's two studies, run and reported.
-#   bash reports/reproduction/regenerate.sh
-# (about 2 + 2 minutes on 2 cores). tests/test_reproduction.py (slow) checks a rerun gives the same numbers.
+# Regenerate the committed reproduction reports: the paper's studies, their
+# human-limit and muscle counterparts, run and reported.
+#   bash reports/reproduction/regenerate.sh                 # the simulation studies (about 10 min on 2 cores)
+#   RECOVERABLE=1 bash reports/reproduction/regenerate.sh   # and the recoverable set (about 1 h on 2 cores)
+# tests/test_reproduction.py (slow) checks that a rerun gives the same numbers.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-for study in paper_ic_sweep paper_kicks; do
-    out="reports/reproduction/$study"
-    logbalance run "studies/$study.toml" --out "$out" --force --quiet
-    logbalance report "$out"
-    rm -rf "$out/chunks" "$out/trajectories"  # the resumable run's pieces; results.parquet holds them all
-done
+here="reports/reproduction"
+
+run() {  # run STUDY [report options...]
+    local study="$1"
+    shift
+    logbalance run "studies/$study.toml" --out "$here/$study" --force --quiet
+    rm -rf "$here/$study/figures"  # a figure of an earlier run's scenario would linger
+    logbalance report "$here/$study" "$@"
+    rm -rf "$here/$study/chunks" "$here/$study/trajectories"  # the resumable run's pieces
+}
+
+if [[ "${RECOVERABLE:-0}" == 1 || ! -f "$here/recoverable_set/results.parquet" ]]; then
+    # Keep its chunks' solves: results.parquet and solves.parquet hold them all.
+    logbalance run studies/recoverable_set.toml --out "$here/recoverable_set" --force --quiet
+    logbalance report "$here/recoverable_set"
+    rm -rf "$here/recoverable_set/chunks"
+fi
+run paper_ic_sweep --recoverable "$here/recoverable_set"
+run paper_kicks
+run paper_ic_sweep_human --recoverable "$here/recoverable_set"
+run paper_kicks_human
+run muscle_case1
+run muscle_kicks
+python -m logbalance.reports.muscle_figure --com-x 0.01 --out "$here/muscle_case1/figures"
