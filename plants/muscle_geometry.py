@@ -54,6 +54,7 @@ import numpy as np
 from logbalance.plants import dynamics
 from logbalance.plants import rolling_contact as rc
 from logbalance.plants.body_params import BodyParams
+from logbalance.plants.human_limits import TorqueLimits
 from logbalance.plants.muscle_params import MuscleParams
 
 Vec2 = rc.Vec2
@@ -254,3 +255,24 @@ def equilibrium_forces(body: BodyParams, muscle: MuscleParams) -> np.ndarray:
             )
         out[free] = value
     return np.array(out)
+
+
+def torque_capacity(body: BodyParams, muscle: MuscleParams) -> TorqueLimits:
+    """The joint torques [N m] the muscles can produce at the equilibrium posture, as TorqueLimits.
+
+    With every force F_i in [F_i^0, F_i^0 + F_i^max] (activation in [0, 1]) and
+    the levers r_i of ``lever_arms`` at ``dynamics.equilibrium(body)``, joint
+    j's torque sum_i r_i F_i spans [min, max] over its two muscles. The levers
+    change with the posture, so this is the muscles' capacity near upright, a
+    torque-limit set to compare the muscle controller with the recoverable set
+    (default muscles: tau1 in [-27.3, 164.7] N m, tau2 in [-69.9, 148.7] N m).
+    """
+    eq = dynamics.equilibrium(body)
+    r = np.asarray(lever_arms(eq.q, body, muscle), dtype=float)
+    f0, f_max = equilibrium_forces(body, muscle), np.asarray(muscle.F_max, dtype=float)
+    low, high = [], []
+    for a, b in ((0, 1), (2, 3)):
+        ends = [(r[k] * f0[k], r[k] * (f0[k] + f_max[k])) for k in (a, b)]
+        low.append(float(sum(min(e) for e in ends)))
+        high.append(float(sum(max(e) for e in ends)))
+    return TorqueLimits(tau1_max=high[0], tau2_max=high[1], tau1_min=low[0], tau2_min=low[1])

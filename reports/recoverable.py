@@ -21,14 +21,24 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_limits import HUMAN, HUMAN_PER_LEG, TorqueLimits
+from logbalance.plants.muscle_geometry import torque_capacity
+from logbalance.plants.muscle_params import MuscleParams
 from logbalance.reports.figures import save
 
 SIDE, LIMITS = "recoverable.side", "recoverable.limits"
 #: Column of a simulation study's torque-limit sweep.
 CONTROLLER_LIMITS = "controller.torque_limits"
+#: The label of the muscles' torque capacity near upright; a muscle-driven sweep is compared with it.
+MUSCLES = "muscles"
 #: The presets a spec can name, by value, to name fixed limits found in a manifest.
-PRESET_NAMES = {HUMAN_PER_LEG: "human_per_leg", HUMAN: "human", HUMAN.scaled(2.0): "human_2x"}
+PRESET_NAMES = {
+    HUMAN_PER_LEG: "human_per_leg",
+    HUMAN: "human",
+    HUMAN.scaled(2.0): "human_2x",
+    torque_capacity(BodyParams(), MuscleParams()): MUSCLES,
+}
 #: The label of unlimited actuators.
 UNLIMITED = "none"
 

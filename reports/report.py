@@ -805,7 +805,10 @@ def _trajectory_section(doc: _Doc, study: Study, scenario: int | None, fig_dir: 
 
 
 def _sweep_limits(sweep: _Sweep, manifest: dict[str, Any]) -> str:
-    """The torque limits an IC sweep ran with, by the name a spec gives them."""
+    """The torque limits an IC sweep ran with, by the name a spec gives them ("muscles" for a muscle loop)."""
+    muscle = sweep.rows["muscles.enabled"].astype(bool).all() if "muscles.enabled" in sweep.rows else None
+    if muscle or (muscle is None and _muscle_study(manifest)):
+        return rec.MUSCLES
     if rec.CONTROLLER_LIMITS in sweep.rows:
         return rec.limits_label(sweep.rows[rec.CONTROLLER_LIMITS].iloc[0])
     return rec.limits_label(lookup(manifest, rec.CONTROLLER_LIMITS))

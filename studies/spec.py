@@ -73,6 +73,8 @@ import numpy as np
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_limits import HUMAN, HUMAN_PER_LEG, TorqueLimits
+from logbalance.plants.muscle_geometry import torque_capacity
+from logbalance.plants.muscle_params import MuscleParams
 from logbalance.studies.recoverable_study import RecoverableSetParams
 from logbalance.studies.scenarios import (
     DISTRIBUTIONS,
@@ -94,7 +96,13 @@ NONE = "none"
 
 #: Named values a spec may give for a dataclass-valued field.
 PRESETS: dict[type, dict[str, Any]] = {
-    TorqueLimits: {"human": HUMAN, "human_per_leg": HUMAN_PER_LEG, "human_2x": HUMAN.scaled(2.0)}
+    TorqueLimits: {
+        "human": HUMAN,
+        "human_per_leg": HUMAN_PER_LEG,
+        "human_2x": HUMAN.scaled(2.0),
+        # What the default muscles can produce near upright (plants.muscle_geometry.torque_capacity).
+        "muscles": torque_capacity(BodyParams(), MuscleParams()),
+    }
 }
 
 #: What a study computes: closed-loop simulations, or edges of the recoverable set

@@ -370,3 +370,18 @@ def test_insertions_must_lie_on_the_leg():
         MuscleActuators(BODY, MuscleParams(l5=0.9))
     with pytest.raises(TypeError, match="muscle must be a MuscleParams"):
         MuscleActuators(BODY, BODY)
+
+
+def test_torque_capacity_spans_zero_to_full_activation_at_the_upright_levers():
+    """tau1 = F2 h2 - F1 h1 with h1 = h2 = 0.12 m; tau2 = F4 h4 - F3 h3 with h3 = -0.100, h4 = -0.173 m."""
+    from logbalance.plants.human_limits import TorqueLimits
+    from logbalance.studies.spec import PRESETS
+
+    cap = mg.torque_capacity(BodyParams(), MuscleParams())
+    h4 = -0.2 * math.sqrt(3) / 2  # l7 cos(30 deg) at the equilibrium
+    np.testing.assert_allclose(cap.upper, [0.12 * (572.25 + 800.0), 0.100 * (686.70 + 800.0)], atol=0.01)
+    np.testing.assert_allclose(
+        cap.lower, [0.12 * 572.25 - 0.12 * 800.0, 0.100 * 686.70 + h4 * 800.0], atol=0.01
+    )
+    assert cap.admits(dyn.equilibrium(BodyParams()).tau)  # the muscles hold the equilibrium
+    assert PRESETS[TorqueLimits]["muscles"] == cap

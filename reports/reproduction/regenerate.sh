@@ -2,7 +2,7 @@
 # Regenerate the committed reproduction reports: the paper's studies, their
 # human-limit and muscle counterparts, run and reported.
 #   bash reports/reproduction/regenerate.sh                 # the simulation studies (about 10 min on 2 cores)
-#   RECOVERABLE=1 bash reports/reproduction/regenerate.sh   # and the recoverable set (about 1 h on 2 cores)
+#   RECOVERABLE=1 bash reports/reproduction/regenerate.sh   # and the recoverable sets (about 1.5 h on 2 cores)
 # tests/test_reproduction.py (slow) checks that a rerun gives the same numbers.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -17,16 +17,18 @@ run() {  # run STUDY [report options...]
     rm -rf "$here/$study/chunks" "$here/$study/trajectories"  # the resumable run's pieces
 }
 
-if [[ "${RECOVERABLE:-0}" == 1 || ! -f "$here/recoverable_set/results.parquet" ]]; then
-    # Keep its chunks' solves: results.parquet and solves.parquet hold them all.
-    logbalance run studies/recoverable_set.toml --out "$here/recoverable_set" --force --quiet
-    logbalance report "$here/recoverable_set"
-    rm -rf "$here/recoverable_set/chunks"
-fi
+for study in recoverable_set recoverable_set_muscles; do
+    if [[ "${RECOVERABLE:-0}" == 1 || ! -f "$here/$study/results.parquet" ]]; then
+        # results.parquet and solves.parquet hold every chunk's rows and solves.
+        logbalance run "studies/$study.toml" --out "$here/$study" --force --quiet
+        logbalance report "$here/$study"
+        rm -rf "$here/$study/chunks"
+    fi
+done
 run paper_ic_sweep --recoverable "$here/recoverable_set"
 run paper_kicks
 run paper_ic_sweep_human --recoverable "$here/recoverable_set"
 run paper_kicks_human
-run muscle_case1
+run muscle_case1 --recoverable "$here/recoverable_set_muscles"
 run muscle_kicks
 python -m logbalance.reports.muscle_figure --com-x 0.01 --out "$here/muscle_case1/figures"
