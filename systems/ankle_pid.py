@@ -10,6 +10,8 @@ tau1_eq is the equilibrium torque, the integral's natural starting value.
 The output is clamped below at the contact floor (F_n = tau1 / (l0 - r theta)
 must stay positive) and, with torque limits, to them; the integral is frozen
 while a clamp holds against it (conditional integration, an anti-windup).
+With ``hold_input``, an input ``hold`` (1 per instance where theta_des is held
+by the ankle-range bound, foot_angle.FootAngleLimits) freezes the integral too.
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ from logbalance.systems.controller_params import AnklePIDParams
 class AnklePID(BatchedSystem):
     """Inputs ``theta_des`` [rad], ``features``; output ``tau1`` [N m].
 
-    Discrete state: the integral of e [rad s].
+    Discrete state: the integral of e [rad s]. ``hold_input`` adds an input
+    ``hold`` (1 per instance: do not integrate at this sample).
     """
 
     def __init__(
@@ -35,6 +38,7 @@ class AnklePID(BatchedSystem):
         period: float,
         limits: TorqueLimits | None = None,
         batch_size: int = 1,
+        hold_input: bool = False,
     ):
         super().__init__(batch_size)
         self.params = params
@@ -43,6 +47,8 @@ class AnklePID(BatchedSystem):
             lo = max(lo, params.contact_floor)
         self.declare_input("theta_des", 1)
         self.declare_input("features", len(F))
+        if hold_input:
+            self.declare_input("hold", 1)
         self._integral = self.DeclareDiscreteState(np.zeros(self.batch_size))
 
         def unclamped(context):
@@ -58,6 +64,8 @@ class AnklePID(BatchedSystem):
             e, tau1 = unclamped(context)
             # Integrating e lowers tau1, so hold the integral where that would deepen a clamp.
             held = ((tau1 <= lo) & (e > 0)) | ((tau1 >= hi) & (e < 0))
+            if hold_input:
+                held |= self.read(context, "hold")[:, 0] > 0.5
             integral = context.get_discrete_state(self._integral).get_value()
             new = np.clip(
                 integral + np.where(held, 0.0, period * e), -params.integral_limit, params.integral_limit

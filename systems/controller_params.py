@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
-from logbalance.plants.human_limits import TorqueLimits
+from logbalance.plants.human_limits import JointRanges, TorqueLimits
 from logbalance.plants.validation import check_fields
 
 DESIGN_MODELS = ("paper", "linearized")
@@ -262,6 +262,17 @@ class ControllerParams:
     torque_limits : TorqueLimits or None
         Saturate the commanded torques (with anti-windup on the ankle PID).
         None (default) keeps the paper's unlimited actuators.
+    joint_ranges : JointRanges
+        The anatomical ranges the controller respects (the fall monitor's
+        default, FallCriteria().joint_ranges); used by ankle_range_margin.
+    ankle_range_margin : float or None
+        [rad], in [0, min(ankle_dorsiflexion_max, ankle_plantarflexion_max)):
+        bound theta_des, after the case selector, so that the ankle angle it
+        implies with the present leg angle alpha stays this far inside the
+        ankle's range (foot_angle.FootAngleLimits). None: no such bound.
+    ankle_hold_when_limited : bool
+        Freeze the ankle PID's integral while that bound holds theta_des
+        (an anti-windup for it). Default False.
     """
 
     control_period: float = 1e-3
@@ -274,9 +285,22 @@ class ControllerParams:
     ankle: AnklePIDParams = field(default_factory=AnklePIDParams)
     supervisor: SupervisorParams = field(default_factory=SupervisorParams)
     torque_limits: TorqueLimits | None = None
+    joint_ranges: JointRanges = field(default_factory=JointRanges)
+    ankle_range_margin: float | None = None
+    ankle_hold_when_limited: bool = False
 
     def __post_init__(self) -> None:
         check_fields(self, "control_period")
+        if not isinstance(self.joint_ranges, JointRanges):
+            raise TypeError("ControllerParams.joint_ranges must be a JointRanges")
+        if self.ankle_range_margin is not None:
+            check_fields(self, "ankle_range_margin", bound="nonnegative")
+            top = min(self.joint_ranges.ankle_dorsiflexion_max, self.joint_ranges.ankle_plantarflexion_max)
+            if not self.ankle_range_margin < top:
+                raise ValueError(
+                    f"ControllerParams.ankle_range_margin = {self.ankle_range_margin!r}: "
+                    f"must lie in [0, {top:.6g}) rad (the ankle's smaller range)"
+                )
         if self.design_model not in DESIGN_MODELS:
             known = ", ".join(DESIGN_MODELS)
             raise ValueError(f"ControllerParams.design_model = {self.design_model!r}: must be one of {known}")

@@ -6,13 +6,20 @@ theta = -asin(x_des / r). The paper's Eq. (case13_theta_xcontact) drops the
 minus sign; with it Cases 1 and 3 push the contact the wrong way (NOTES.md),
 so the literal sign is an option, off by default. The clip of theta_des to
 [-limit, limit] that the paper states for Case 2 is applied in every case.
+
+``FootAngleLimits`` (optional, after the case selector) further bounds
+theta_des so that the ankle angle it implies with the present leg angle alpha
+stays inside the anatomical range minus a margin (``ankle_range_bounds``):
+the ankle's dorsiflexion theta - alpha allows only ~20 deg, less than the
+pi/6 of the foot's clip.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from logbalance.systems.batched import BatchedSystem
+from logbalance.plants.human_limits import JointRanges
+from logbalance.systems.batched import BatchedSystem, interleave
 
 
 def contact_to_foot_angle(x_contact_des: np.ndarray, r: float, limit: float, literal_sign: bool = False):
@@ -56,4 +63,55 @@ class ComToFootAngle(BatchedSystem):
             1,
             lambda c: com_to_foot_angle(self.read(c, "com_x_des"), r, c2, limit),
             ("com_x_des",),
+        )
+
+
+def ankle_range_bounds(alpha: np.ndarray, ranges: JointRanges, margin: float):
+    """(lo, hi) [rad] on theta for which the ankle stays ``margin`` inside its range at leg angle alpha.
+
+    Dorsiflexion theta - alpha <= ankle_dorsiflexion_max - margin and
+    plantarflexion alpha - theta <= ankle_plantarflexion_max - margin
+    (``JointRanges.linear_bounds``).
+    """
+    alpha = np.asarray(alpha, dtype=float)
+    return (
+        alpha - (ranges.ankle_plantarflexion_max - margin),
+        alpha + (ranges.ankle_dorsiflexion_max - margin),
+    )
+
+
+def limit_to_ankle_range(theta_des: np.ndarray, alpha: np.ndarray, ranges: JointRanges, margin: float):
+    """theta_des [rad] clipped to ``ankle_range_bounds(alpha, ranges, margin)``.
+
+    This bound is applied after (and takes precedence over) the foot's clip to
+    +-theta_des_limit: leaving the ankle's range is a fall, the foot's clip is not.
+    """
+    lo, hi = ankle_range_bounds(alpha, ranges, margin)
+    return np.clip(theta_des, lo, hi)
+
+
+class FootAngleLimits(BatchedSystem):
+    """Bound theta_des by the ankle's range at the present alpha.
+
+    Inputs ``theta_des`` [rad] and ``state`` (the sampled [theta, alpha, beta,
+    rates]); outputs ``theta_des`` [rad] and ``limited`` (1 where the bound
+    changed theta_des, else 0).
+    """
+
+    def __init__(self, ranges: JointRanges, margin: float, batch_size: int = 1):
+        super().__init__(batch_size)
+        self.declare_input("theta_des", 1)
+        self.declare_input("state", 6)
+
+        def bounded(context):
+            return limit_to_ankle_range(
+                self.read(context, "theta_des")[:, 0], self.read(context, "state")[:, 1], ranges, margin
+            )
+
+        self.declare_direct_output("theta_des", 1, lambda c: interleave(bounded(c)), ("theta_des", "state"))
+        self.declare_direct_output(
+            "limited",
+            1,
+            lambda c: interleave((bounded(c) != self.read(c, "theta_des")[:, 0]).astype(float)),
+            ("theta_des", "state"),
         )

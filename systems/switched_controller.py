@@ -6,13 +6,17 @@
                                    |            \\-> com_to_theta_2 ---> theta_des (Case 2)
                                    +-> case3_lqr -> tau2 (Case 3)
                                    |            \\-> contact_to_theta_3 -> theta_des (Case 3)
-    state -> supervisor -> case -> selector -> tau2, theta_des -> ankle_pid -> tau1
+    state -> supervisor -> case -> selector -> tau2, theta_des -> [ankle_range] -> ankle_pid -> tau1
                                                     tau1, tau2 -> joint_torques -> tau
 
 The state is sampled once, by a ZeroOrderHold at the control period; every
 layer is a direct function of that sample, with discrete state only where
 there is memory (the supervisor's case, the PID's integral). So the whole
 chain adds one sample-and-hold, not one sample of delay per layer.
+
+With ``params.ankle_range_margin`` set, ``ankle_range`` (FootAngleLimits)
+bounds the selected theta_des so that the ankle angle it implies with the
+sampled alpha stays that margin inside ``params.joint_ranges``.
 
 .. pydrake_system::
     name: SwitchedController
@@ -41,7 +45,7 @@ from logbalance.systems.case3 import Case3Planner
 from logbalance.systems.case_selector import CaseSelector
 from logbalance.systems.controller_params import ControllerParams
 from logbalance.systems.design_models import LqrGains, lqr_gains
-from logbalance.systems.foot_angle import ComToFootAngle, ContactToFootAngle
+from logbalance.systems.foot_angle import ComToFootAngle, ContactToFootAngle, FootAngleLimits
 from logbalance.systems.joint_torques import JointTorques
 from logbalance.systems.supervisor import CaseSupervisor
 
@@ -87,7 +91,9 @@ def build_switched_controller(
         ContactToFootAngle(body.r, params.theta_des_limit, params.literal_asin_sign, n),
     )
     selector = add("selector", CaseSelector(n))
-    pid = add("ankle_pid", AnklePID(params.ankle, tau1_eq, h, params.torque_limits, n))
+    limited = params.ankle_range_margin is not None
+    hold = limited and params.ankle_hold_when_limited
+    pid = add("ankle_pid", AnklePID(params.ankle, tau1_eq, h, params.torque_limits, n, hold_input=hold))
     torques = add(
         "joint_torques", JointTorques(params.torque_limits, n, period=h, tau_eq=np.array([tau1_eq, tau2_eq]))
     )
@@ -107,7 +113,15 @@ def build_switched_controller(
     c(nl1.GetOutputPort("theta_des"), selector.GetInputPort("theta_des_case1"))
     c(nl2.GetOutputPort("theta_des"), selector.GetInputPort("theta_des_case2"))
     c(nl3.GetOutputPort("theta_des"), selector.GetInputPort("theta_des_case3"))
-    c(selector.GetOutputPort("theta_des"), pid.GetInputPort("theta_des"))
+    theta_des = selector.GetOutputPort("theta_des")
+    if limited:
+        bound = add("ankle_range", FootAngleLimits(params.joint_ranges, params.ankle_range_margin, n))
+        c(selector.GetOutputPort("theta_des"), bound.GetInputPort("theta_des"))
+        c(sample.get_output_port(), bound.GetInputPort("state"))
+        theta_des = bound.GetOutputPort("theta_des")
+        if hold:
+            c(bound.GetOutputPort("limited"), pid.GetInputPort("hold"))
+    c(theta_des, pid.GetInputPort("theta_des"))
     c(pid.GetOutputPort("tau1"), torques.GetInputPort("tau1"))
     c(selector.GetOutputPort("tau2"), torques.GetInputPort("tau2"))
 
@@ -115,7 +129,7 @@ def build_switched_controller(
     b.ConnectInput("state", supervisor.GetInputPort("state"))
     b.ExportOutput(torques.GetOutputPort("tau"), "tau")
     b.ExportOutput(supervisor.GetOutputPort("case"), "case")
-    b.ExportOutput(selector.GetOutputPort("theta_des"), "theta_des")
+    b.ExportOutput(theta_des, "theta_des")
     diagram = b.Build()
     diagram.set_name("switched_controller")
     return diagram

@@ -10,6 +10,7 @@ from pydrake.systems.controllers import LinearQuadraticRegulator
 
 from logbalance.analysis.closed_loop_stability import sampled_data_stability
 from logbalance.plants import BodyParams, dynamics, equilibrium
+from logbalance.plants.human_limits import JointRanges, joint_range_violation
 from logbalance.plants.initial_conditions import foot_roll, initial_state, rigid_lean
 from logbalance.systems.controller_params import (
     AnklePIDParams,
@@ -19,7 +20,12 @@ from logbalance.systems.controller_params import (
 )
 from logbalance.systems.design_models import linearized_constants, lqr_gains, paper_constants
 from logbalance.systems.flat_ground_baseline import build_flat_ground_controller
-from logbalance.systems.foot_angle import com_to_foot_angle, contact_to_foot_angle
+from logbalance.systems.foot_angle import (
+    ankle_range_bounds,
+    com_to_foot_angle,
+    contact_to_foot_angle,
+    limit_to_ankle_range,
+)
 from logbalance.systems.simulation import BatchSimulator
 from logbalance.systems.supervisor import next_case
 from logbalance.systems.switched_controller import build_switched_controller
@@ -137,6 +143,29 @@ def test_ankle_nl_offsets_and_clips_as_written():
     assert theta[3] == pytest.approx(-math.pi / 6)
 
 
+@pytest.mark.parametrize("margin", [0.0, 0.05, 0.1])
+def test_ankle_range_bound_keeps_the_implied_ankle_angle_inside_the_range(margin):
+    """theta_des never asks for an ankle angle theta - alpha outside the range minus the margin."""
+    ranges = JointRanges()
+    rng = np.random.default_rng(3)
+    alpha = rng.uniform(-0.6, 0.6, 500)
+    theta_des = rng.uniform(-math.pi / 6, math.pi / 6, 500)
+    bounded = limit_to_ankle_range(theta_des, alpha, ranges, margin)
+    q = np.column_stack([bounded, alpha, np.full_like(alpha, P.beta0)])
+    a, ub = ranges.linear_bounds()
+    ankle = q @ a[2:4].T - ub[2:4]  # dorsiflexion, plantarflexion excess
+    assert np.all(ankle <= -margin + 1e-12)
+    inside = (ankle_range_bounds(alpha, ranges, margin)[0] <= theta_des) & (
+        theta_des <= ankle_range_bounds(alpha, ranges, margin)[1]
+    )
+    assert inside.any() and not inside.all()
+    np.testing.assert_array_equal(bounded[inside], theta_des[inside])  # a bound, not a map
+    # With the fall monitor's own check: no ankle violation left.
+    assert not np.isin(
+        joint_range_violation(q, ranges), ["ankle_dorsiflexion_max", "ankle_plantarflexion_max"]
+    ).any()
+
+
 def test_supervisor_transition_table():
     s = SupervisorParams()
     big, mid, small = (
@@ -203,6 +232,34 @@ def test_controller_outputs_for_a_batch_equal_those_for_single_instances():
             outputs(single, x[i : i + 1], cases[i : i + 1]), batch, (2, 1, 1), strict=True
         ):
             np.testing.assert_array_equal(got, whole[i * width : (i + 1) * width])
+
+
+def test_ankle_range_option_bounds_the_controllers_theta_des_and_is_off_by_default():
+    """ControllerParams.ankle_range_margin: the diagram's theta_des keeps theta_des - alpha in range."""
+    rng = np.random.default_rng(5)
+    n = 40
+    x = np.tile(equilibrium(P).state, (n, 1)) + rng.normal(0, [0.2, 0.2, 0.2, 0.3, 0.3, 0.5], (n, 6))
+    cases = rng.integers(1, 4, n).astype(float)
+
+    def theta_des(params):
+        diagram = build_switched_controller(body=P, params=params, batch_size=n)
+        ctx = diagram.CreateDefaultContext()
+        diagram.GetSubsystemByName("sample").GetMyMutableContextFromRoot(ctx).SetDiscreteState(x.reshape(-1))
+        diagram.GetSubsystemByName("supervisor").GetMyMutableContextFromRoot(ctx).SetDiscreteState(0, cases)
+        diagram.get_input_port(0).FixValue(ctx, x.reshape(-1))
+        return diagram.GetOutputPort("theta_des").Eval(ctx), diagram
+
+    assert ControllerParams().ankle_range_margin is None
+    free, diagram = theta_des(ControllerParams())
+    assert not diagram.HasSubsystemNamed("ankle_range")
+    margin = 0.05
+    bounded, _ = theta_des(ControllerParams(ankle_range_margin=margin))
+    lo, hi = ankle_range_bounds(x[:, 1], JointRanges(), margin)
+    assert np.all((bounded >= lo - 1e-12) & (bounded <= hi + 1e-12))
+    np.testing.assert_array_equal(bounded, np.clip(free, lo, hi))
+    assert np.any(bounded != free)
+    with pytest.raises(ValueError, match="ankle_range_margin"):
+        ControllerParams(ankle_range_margin=0.4)
 
 
 def test_case1_closed_loop_is_locally_stable_at_the_equilibrium():
