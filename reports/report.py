@@ -841,18 +841,20 @@ def _recoverable_section(
     for sweep in sweeps:
         label = _sweep_limits(sweep, manifest)
         r = rec.match(label, ranges)
+        plain = not sweep.label or rec.CONTROLLER_LIMITS in sweep.label
+        shown = label if plain else f"{label} ({sweep.label})"
         found = sweep.found
         low, high = (found.low, found.high) if found.found else (None, None)
-        bars.append((label, low, high))
+        bars.append((shown, low, high))
         ours = f"[{_cm(low)}, {_cm(high)}] cm" if found.found else "none"
         if r is None:
-            rows.append([label, ours, "not computed for these limits", "-", _torques(sweep.rows)])
+            rows.append([shown, ours, "not computed for these limits", "-", _torques(sweep.rows)])
             continue
         against = f"[{_bracket(r.low, r.low_beyond)}, {_bracket(r.high, r.high_beyond)}]"
         if r.limits != label:
             against += f" (limits {r.limits}: unlimited actuators have no recoverable set of their own)"
         value = rec.share(low, high, r)
-        rows.append([label, ours, against, f"{100 * value:.0f} %", _torques(sweep.rows)])
+        rows.append([shown, ours, against, f"{100 * value:.0f} %", _torques(sweep.rows)])
     doc.table(
         ["torque limits", "controller's range", "recoverable range", "share", "peak torques [N m]"], rows
     )
