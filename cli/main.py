@@ -84,6 +84,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise UsageError("--workers sets the local executor's processes; a Dask cluster has its own")
     # The spec is refused before any worker starts.
     spec = load_spec(args.spec, chunk_size=args.chunk_size)
+    if args.record and spec.settings.kind != "simulation":
+        raise UsageError(
+            f'--record logs simulated trajectories; a kind = "{spec.settings.kind}" study simulates none '
+            "(its solves are in DIR/solves.parquet)"
+        )
     if args.executor == "dask":
         executor = DaskExecutor(args.scheduler)
     elif args.executor == "serial":

@@ -266,3 +266,10 @@ def test_report_refuses_a_recoverable_dir_that_is_not_one(tmp_path):
     run_study(spec, tmp_path / "ic", executor=SerialExecutor(), progress=False)
     with pytest.raises(ValueError, match="not a recoverable-set study"):
         write_report(tmp_path / "ic", recoverable_dir=tmp_path / "ic")
+
+
+def test_cli_refuses_to_record_trajectories_of_a_recoverable_study(tmp_path, capsys):
+    out = tmp_path / "out"
+    code = main(["run", str(write(tmp_path, TINY_RECOVERABLE)), "--out", str(out), "--record", "2"])
+    assert code == 2 and not out.exists()
+    assert '--record logs simulated trajectories; a kind = "recoverable_set" study' in capsys.readouterr().err
