@@ -21,11 +21,9 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from logbalance.plants.body_params import BodyParams
-from logbalance.plants.human_limits import HUMAN, HUMAN_PER_LEG, TorqueLimits
-from logbalance.plants.muscle_geometry import torque_capacity
-from logbalance.plants.muscle_params import MuscleParams
+from logbalance.plants.human_limits import TorqueLimits
 from logbalance.reports.figures import save
+from logbalance.studies.spec import PRESETS
 
 SIDE, LIMITS = "recoverable.side", "recoverable.limits"
 #: Column of a simulation study's torque-limit sweep.
@@ -33,12 +31,7 @@ CONTROLLER_LIMITS = "controller.torque_limits"
 #: The label of the muscles' torque capacity near upright; a muscle-driven sweep is compared with it.
 MUSCLES = "muscles"
 #: The presets a spec can name, by value, to name fixed limits found in a manifest.
-PRESET_NAMES = {
-    HUMAN_PER_LEG: "human_per_leg",
-    HUMAN: "human",
-    HUMAN.scaled(2.0): "human_2x",
-    torque_capacity(BodyParams(), MuscleParams()): MUSCLES,
-}
+PRESET_NAMES = {limits: name for name, limits in PRESETS[TorqueLimits].items()}
 #: The label of unlimited actuators.
 UNLIMITED = "none"
 
