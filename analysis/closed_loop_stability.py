@@ -21,12 +21,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.framework import Diagram
-from scipy.linalg import expm
 
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import linearize_at_equilibrium
 from logbalance.systems.controller_params import ControllerParams
+from logbalance.systems.design_models import zoh_discretization
 from logbalance.systems.switched_controller import build_switched_controller
 
 
@@ -56,14 +56,6 @@ class SampledDataStability:
         return self.spectral_radius < 1.0
 
 
-def _zoh_discretization(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    n, m = b.shape
-    block = np.zeros((n + m, n + m))
-    block[:n, :n], block[:n, n:] = a, b
-    e = expm(block * h)
-    return e[:n, :n], e[:n, n:]
-
-
 def _controller_outputs(controller: Diagram, x: np.ndarray, integral: float, case: int):
     context = controller.CreateDefaultContext()
     controller.get_input_port(0).FixValue(context, x)
@@ -82,7 +74,7 @@ def sampled_data_stability(
     eq = dynamics.equilibrium(body)
     h = params.control_period
     lin = linearize_at_equilibrium(body, output="state")
-    phi, gamma = _zoh_discretization(lin.A(), lin.B(), h)
+    phi, gamma = zoh_discretization(lin.A(), lin.B(), h)
     controller = build_switched_controller(body=body, params=params)
     step = 1e-7
     k_x = np.zeros((2, 6))

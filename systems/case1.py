@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from logbalance.systems.batched import BatchedSystem
+from logbalance.systems.batched import BatchedSystem, apply_gain
 from logbalance.systems.body_features import F
 
 
@@ -32,15 +32,24 @@ class HipPD(BatchedSystem):
 
 
 class Case1Planner(BatchedSystem):
-    """x_contact_des = -K [COM_x, COM_x_dot] [m]. Input ``features``; output ``x_contact_des``."""
+    """x_contact_des = -K s [m]. Input ``features``; output ``x_contact_des``.
+
+    s = [COM_x, COM_x_dot] for a (1, 2) gain (the pendulum model), or every
+    feature (FEATURES) for a (1, 8) gain (the "plant" design model).
+    """
 
     def __init__(self, gain: np.ndarray, batch_size: int = 1):
         super().__init__(batch_size)
-        k = np.asarray(gain, dtype=float).reshape(2)
+        k = np.asarray(gain, dtype=float).reshape(-1)
+        if k.size == 2:
+            cols = [F["COM_x"], F["COM_x_dot"]]
+        elif k.size == len(F):
+            cols = list(range(len(F)))
+        else:
+            raise ValueError(f"Case 1 gain of {k.size} columns: expected 2 or {len(F)}")
         self.declare_input("features", len(F))
 
         def law(context):
-            f = self.read(context, "features")
-            return -(k[0] * f[:, F["COM_x"]] + k[1] * f[:, F["COM_x_dot"]])
+            return -apply_gain(k[None], self.read(context, "features")[:, cols])
 
         self.declare_direct_output("x_contact_des", 1, law, ("features",))

@@ -20,26 +20,41 @@ from logbalance.plants.human_limits import JointRanges, TorqueLimits
 from logbalance.plants.validation import check_fields
 
 DESIGN_MODELS = ("paper", "linearized")
+CASE1_DESIGNS = ("pendulum", "inner_loop")
 CASE2_MODELS = ("com", "torso")
 
 
 @dataclass(frozen=True)
 class Case1Params:
-    """Case 1: a stiff hip PD and an LQR on the single inverted pendulum.
+    """Case 1: a stiff hip PD and an LQR planner giving the desired contact point.
 
     Attributes
     ----------
+    design : str
+        The planner's design model (CASE1_DESIGNS). "pendulum": the paper's
+        single inverted pendulum COM_x'' = (g/L)(COM_x - x_contact) on
+        [COM_x, COM_x_dot], with constants from ControllerParams.design_model.
+        "inner_loop": a discrete-time LQR on Drake's Linearize of the plant,
+        sampled with the zero-order hold, with the lower layers closed (the
+        hip PD below, the ankle PID's proportional and derivative terms, and
+        the linearized asin from x_contact_des to theta_des), so the planner's
+        input is x_contact_des itself and it feeds back every feature
+        (design_models.case1_inner_loop_gain). The pendulum model assumes the
+        ankle puts the contact where asked at once; this one knows how the
+        ankle PID and the body respond, so Case 1 is stable with any ankle
+        gains the design converges for.
     q_com, q_com_dot : float
         LQR weights on COM_x [1/m^2] and COM_x_dot [s^2/m^2].
     r_contact : float
-        LQR weight on the input x_contact [1/m^2]. The paper: state weights
-        "on the order of 100 times" this one.
+        LQR weight on the input x_contact (x_contact_des for "inner_loop")
+        [1/m^2]. The paper: state weights "on the order of 100 times" this one.
     hip_kp : float
         Hip PD stiffness on eta - eta0 [N m/rad], eta = beta - alpha.
     hip_kd : float
         Hip PD damping on eta_dot [N m s/rad].
     """
 
+    design: str = "inner_loop"
     q_com: float = 10.0
     q_com_dot: float = 1.0
     r_contact: float = 1.0
@@ -47,6 +62,9 @@ class Case1Params:
     hip_kd: float = 150.0
 
     def __post_init__(self) -> None:
+        if self.design not in CASE1_DESIGNS:
+            known = ", ".join(CASE1_DESIGNS)
+            raise ValueError(f"Case1Params.design = {self.design!r}: must be one of {known}")
         check_fields(self, "q_com", "r_contact", "hip_kp")
         check_fields(self, "q_com_dot", "hip_kd", bound="nonnegative")
 
@@ -146,6 +164,9 @@ class AnklePIDParams:
 
     tau1 = tau1_eq - (kp e + ki integral(e) + kd e_dot), e = theta_des - theta
     (tau1 turns the foot clockwise, so a foot below its target needs less of it).
+    The defaults (kp 300, ki 50, kd 35) came from a sweep on the kick study
+    with Case 1's inner-loop design (docs/controller.md); with the paper's
+    pendulum design, much stiffer gains make Case 1 unstable.
 
     Attributes
     ----------
@@ -163,9 +184,9 @@ class AnklePIDParams:
         unconstrained law (and its runs then lift off).
     """
 
-    kp: float = 50.0
-    ki: float = 30.0
-    kd: float = 10.0
+    kp: float = 300.0
+    ki: float = 50.0
+    kd: float = 35.0
     integral_limit: float = 0.5
     contact_floor: float | None = 5.0
 
@@ -269,7 +290,8 @@ class ControllerParams:
         [rad], in [0, min(ankle_dorsiflexion_max, ankle_plantarflexion_max)):
         bound theta_des, after the case selector, so that the ankle angle it
         implies with the present leg angle alpha stays this far inside the
-        ankle's range (foot_angle.FootAngleLimits). None: no such bound.
+        ankle's range (foot_angle.FootAngleLimits). Default 0: on the range's
+        edge, so the stiff ankle PID is never asked beyond it. None: no bound.
     ankle_hold_when_limited : bool
         Freeze the ankle PID's integral while that bound holds theta_des
         (an anti-windup for it). Default False.
@@ -286,7 +308,7 @@ class ControllerParams:
     supervisor: SupervisorParams = field(default_factory=SupervisorParams)
     torque_limits: TorqueLimits | None = None
     joint_ranges: JointRanges = field(default_factory=JointRanges)
-    ankle_range_margin: float | None = None
+    ankle_range_margin: float | None = 0.0
     ankle_hold_when_limited: bool = False
 
     def __post_init__(self) -> None:

@@ -15,7 +15,13 @@ Two sources for the same three model structures:
   equilibrium value: C1 = C4 = d(COM_x'')/d tau2, C3 = d(beta'')/d tau2, and
   g/L from d(COM_x'')/d(COM_x) along a rigid lean.
 
-Gains come from pydrake.systems.controllers.LinearQuadraticRegulator.
+Case 1 has a third design (Case1Params.design = "inner_loop"): a discrete-time
+LQR on Drake's Linearize of the plant itself, sampled with the zero-order
+hold, with the hip PD and the ankle PID closed, so that its input is the
+planner's own output x_contact_des (case1_inner_loop_gain).
+
+Gains come from pydrake.systems.controllers.LinearQuadraticRegulator and
+DiscreteTimeLinearQuadraticRegulator.
 """
 
 from __future__ import annotations
@@ -23,12 +29,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.controllers import LinearQuadraticRegulator
+from pydrake.systems.controllers import DiscreteTimeLinearQuadraticRegulator, LinearQuadraticRegulator
+from scipy.linalg import expm
 
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import linearize_at_equilibrium
+from logbalance.systems.body_features import FEATURES, F
 from logbalance.systems.controller_params import ControllerParams
+
+#: Weight on every plant state [per unit squared] added to the inner-loop design's Q, so that
+#: Q is positive definite; small enough not to change the gains' leading digits.
+INNER_LOOP_STATE_WEIGHT = 1e-6
 
 
 @dataclass(frozen=True)
@@ -95,8 +107,9 @@ class LqrGains:
 
     Attributes
     ----------
-    case1 : (1, 2) array
-        x_contact_des = -K [COM_x, COM_x_dot].
+    case1 : (1, 2) or (1, 8) array
+        x_contact_des = -K [COM_x, COM_x_dot] (design "pendulum") or -K features
+        (design "inner_loop", every feature in the order of FEATURES).
     case2 : (1, 2) or (1, 4) array
         tau2 - tau2_eq = -K [COM_x, COM_x_dot] (model "com") or
         -K [beta_tilde, beta_tilde_dot, COM_x, COM_x_dot] (model "torso").
@@ -158,12 +171,85 @@ def case3_model(k: ReducedConstants) -> tuple[np.ndarray, np.ndarray]:
     return a, b
 
 
+def zoh_discretization(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """x' = A x + B u held over h s -> x[k+1] = Phi x[k] + Gamma u[k] (exact for a zero-order hold)."""
+    n, m = b.shape
+    block = np.zeros((n + m, n + m))
+    block[:n, :n], block[:n, n:] = a, b
+    e = expm(block * h)
+    return e[:n, :n], e[:n, n:]
+
+
+def feature_jacobian(p: BodyParams) -> np.ndarray:
+    """d(features)/d(state) at the equilibrium, (8, 6), rows in the order of FEATURES.
+
+    The COM rows come from Drake's Linearize of the plant's ``com`` output; the
+    others are exact (differences of angles and their rates).
+    """
+    c = linearize_at_equilibrium(p, output="com").C()
+    j = np.zeros((len(FEATURES), 6))
+    j[F["COM_x"]], j[F["COM_x_dot"]] = c[0], c[2]
+    j[F["beta_tilde"], 2] = j[F["beta_tilde_dot"], 5] = 1.0
+    j[F["eta_tilde"], [1, 2]] = j[F["eta_tilde_dot"], [4, 5]] = (-1.0, 1.0)
+    j[F["theta"], 0] = j[F["theta_dot"], 3] = 1.0
+    return j
+
+
+def case1_inner_loop_model(p: BodyParams, controller: ControllerParams) -> tuple[np.ndarray, np.ndarray]:
+    """Case 1's sampled loop with the lower layers closed: x[k+1] = A x[k] + B x_contact_des[k].
+
+    x is the plant state's deviation from the equilibrium [rad, rad/s]. Over
+    one control period the held torques are the hip PD's and the ankle PID's
+    proportional and derivative terms, tau1 = tau1_eq - kp (theta_des - theta)
+    + kd theta_dot, with theta_des = -x_contact_des / r (the asin linearized;
+    +x_contact_des / r with ControllerParams.literal_asin_sign). The PID's
+    integral is left out: the planner cannot see it, and with the default
+    ki the loop that has it stays stable (tests/test_controller.py).
+    """
+    h = controller.control_period
+    lin = linearize_at_equilibrium(p, output="state")
+    phi, gamma = zoh_discretization(lin.A(), lin.B(), h)
+    j = feature_jacobian(p)
+    ankle, hip = controller.ankle, controller.case1
+    sign = 1.0 if controller.literal_asin_sign else -1.0  # theta_des = sign x_contact_des / r
+    k_x = np.zeros((2, 6))
+    k_x[0, 0], k_x[0, 3] = ankle.kp, ankle.kd
+    k_x[1] = -hip.hip_kp * j[F["eta_tilde"]] - hip.hip_kd * j[F["eta_tilde_dot"]]
+    k_v = np.array([[-ankle.kp * sign / p.r], [0.0]])
+    return phi + gamma @ k_x, gamma @ k_v
+
+
+def case1_inner_loop_gain(p: BodyParams, controller: ControllerParams) -> np.ndarray:
+    """(1, 8) gain: x_contact_des = -K features, from a discrete LQR on case1_inner_loop_model.
+
+    The cost weighs COM_x and COM_x_dot (Case1Params.q_com, q_com_dot), every
+    state by INNER_LOOP_STATE_WEIGHT, and x_contact_des by r_contact. The gain
+    on the plant's state is mapped onto the features by the pseudo-inverse of
+    their Jacobian (exact: the features determine the state).
+    """
+    a, b = case1_inner_loop_model(p, controller)
+    j = feature_jacobian(p)
+    c1 = controller.case1
+    q = (
+        c1.q_com * np.outer(j[F["COM_x"]], j[F["COM_x"]])
+        + c1.q_com_dot * np.outer(j[F["COM_x_dot"]], j[F["COM_x_dot"]])
+        + INNER_LOOP_STATE_WEIGHT * np.eye(6)
+    )
+    k, _ = DiscreteTimeLinearQuadraticRegulator(a, b, q, np.array([[c1.r_contact]]))
+    return k @ np.linalg.pinv(j)
+
+
 def lqr_gains(p: BodyParams, controller: ControllerParams) -> LqrGains:
     """All upper-layer LQR gains for a body and controller configuration."""
     k = design_constants(p, controller)
     c1, c2, c3 = controller.case1, controller.case2, controller.case3
-    a1, b1 = case1_model(k)
-    k1, _ = LinearQuadraticRegulator(a1, b1, np.diag([c1.q_com, c1.q_com_dot]), np.array([[c1.r_contact]]))
+    if c1.design == "inner_loop":
+        k1 = case1_inner_loop_gain(p, controller)
+    else:
+        a1, b1 = case1_model(k)
+        k1, _ = LinearQuadraticRegulator(
+            a1, b1, np.diag([c1.q_com, c1.q_com_dot]), np.array([[c1.r_contact]])
+        )
     a2, b2 = case2_model(k, c2.model, c2.contact_ratio)
     q2 = [c2.q_com, c2.q_com_dot] if c2.model == "com" else [c2.q_beta, c2.q_beta_dot, c2.q_com, c2.q_com_dot]
     k2, _ = LinearQuadraticRegulator(a2, b2, np.diag(q2), np.array([[c2.r_tau2]]))

@@ -32,6 +32,8 @@ Exported outputs: as ``build_closed_loop`` (``state``, ``com``, ``contact``,
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, ZeroOrderHold
@@ -68,7 +70,8 @@ def build_muscle_controller(
 
     ``controller`` supplies the control period, the Case 1 ankle planner's
     weights and theta_des limit ("case1"), or the whole switched torque
-    controller ("switched"). ``gains`` defaults to lqr_gains(body, controller).
+    controller ("switched"). ``gains`` defaults to lqr_gains(body, controller); the Case 1
+    planner always uses the pendulum design (Case1Params.design = "pendulum").
     """
     n = check_batch_size(batch_size)
     gains = lqr_gains(body, controller) if gains is None else gains
@@ -94,7 +97,11 @@ def build_muscle_controller(
         features = add("features", BodyFeatures(body, n))
         hip = add("hip_lqr", MuscleHipLQR(hip_lqr_gain(body, m, muscles.hip), n))
         hip_filter = add("hip_filter", SoftplusActivation(np.array(m.F_max[2:]), muscles.hip.sharpness, n))
-        planner = add("case1_lqr", Case1Planner(gains.case1, n))
+        # The inner-loop design closes the torque ankle PID, not this loop's muscle ankle, so the
+        # muscle controller's planner keeps the paper's pendulum model.
+        pendulum = replace(controller, case1=replace(controller.case1, design="pendulum"))
+        case1_gain = gains.case1 if controller.case1.design == "pendulum" else lqr_gains(body, pendulum).case1
+        planner = add("case1_lqr", Case1Planner(case1_gain, n))
         nl = add(
             "contact_to_theta",
             ContactToFootAngle(body.r, controller.theta_des_limit, controller.literal_asin_sign, n),

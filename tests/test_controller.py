@@ -14,6 +14,7 @@ from logbalance.plants.human_limits import JointRanges, joint_range_violation
 from logbalance.plants.initial_conditions import foot_roll, initial_state, rigid_lean
 from logbalance.systems.controller_params import (
     AnklePIDParams,
+    Case1Params,
     Case2Params,
     ControllerParams,
     SupervisorParams,
@@ -68,10 +69,49 @@ def test_lqr_gain_matches_closed_form_for_double_integrator():
 def test_each_case_model_is_stabilized_by_its_gain():
     from logbalance.systems.design_models import case1_model, case2_model, case3_model
 
-    g = lqr_gains(P, ControllerParams())
+    g = lqr_gains(P, ControllerParams(case1=Case1Params(design="pendulum")))
     for model, k in ((case1_model, g.case1), (case2_model, g.case2), (case3_model, g.case3)):
         a, b = model(g.constants)
         assert np.max(np.linalg.eigvals(a - b @ k).real) < 0
+
+
+def test_inner_loop_gain_is_drakes_discrete_lqr_and_stabilizes_its_model():
+    from pydrake.systems.controllers import DiscreteTimeLinearQuadraticRegulator
+
+    from logbalance.systems.design_models import (
+        INNER_LOOP_STATE_WEIGHT,
+        case1_inner_loop_model,
+        feature_jacobian,
+    )
+
+    params = ControllerParams()
+    assert params.case1.design == "inner_loop"
+    k_f = lqr_gains(P, params).case1
+    assert k_f.shape == (1, 8)
+    a, b = case1_inner_loop_model(P, params)
+    j = feature_jacobian(P)
+    q = params.case1.q_com * np.outer(j[0], j[0]) + params.case1.q_com_dot * np.outer(j[1], j[1])
+    k, _ = DiscreteTimeLinearQuadraticRegulator(a, b, q + INNER_LOOP_STATE_WEIGHT * np.eye(6), np.eye(1))
+    np.testing.assert_allclose(k_f @ j, k, rtol=1e-9, atol=1e-12)  # the features carry the state gain exactly
+    assert np.max(np.abs(np.linalg.eigvals(a - b @ k))) < 1.0
+    # The features' COM rows are the plant's own COM Jacobian: check one against finite differences.
+    eq = equilibrium(P).state
+    d = np.zeros(6)
+    d[1] = 1e-7
+    com = dynamics.com(np.array([eq[:3] + d[:3], eq[:3] - d[:3]]), np.zeros((2, 3)), P)[:, 0]
+    assert j[0, 1] == pytest.approx((com[0] - com[1]) / 2e-7, rel=1e-6)
+
+
+def test_inner_loop_model_matches_the_diagrams_own_sampled_loop():
+    """The hand-built Case 1 model (no integral) has the eigenvalues of the Diagram's loop at ki = 0."""
+    from logbalance.systems.design_models import case1_inner_loop_model, feature_jacobian
+
+    params = ControllerParams(ankle=AnklePIDParams(kp=300.0, ki=0.0, kd=35.0))
+    a, b = case1_inner_loop_model(P, params)
+    k = lqr_gains(P, params).case1 @ feature_jacobian(P)
+    ours = np.sort_complex(np.append(np.linalg.eigvals(a - b @ k), 1.0))  # the unused integral stays put
+    diagram = np.sort_complex(sampled_data_stability(P, params, case=1).eigenvalues)
+    np.testing.assert_allclose(diagram, ours, atol=1e-6)
 
 
 TORSO = Case2Params(model="torso", q_beta=1e4, q_beta_dot=1e4, contact_ratio=1.5)
@@ -234,7 +274,7 @@ def test_controller_outputs_for_a_batch_equal_those_for_single_instances():
             np.testing.assert_array_equal(got, whole[i * width : (i + 1) * width])
 
 
-def test_ankle_range_option_bounds_the_controllers_theta_des_and_is_off_by_default():
+def test_ankle_range_bound_keeps_the_controllers_theta_des_in_range_and_can_be_turned_off():
     """ControllerParams.ankle_range_margin: the diagram's theta_des keeps theta_des - alpha in range."""
     rng = np.random.default_rng(5)
     n = 40
@@ -249,15 +289,16 @@ def test_ankle_range_option_bounds_the_controllers_theta_des_and_is_off_by_defau
         diagram.get_input_port(0).FixValue(ctx, x.reshape(-1))
         return diagram.GetOutputPort("theta_des").Eval(ctx), diagram
 
-    assert ControllerParams().ankle_range_margin is None
-    free, diagram = theta_des(ControllerParams())
+    assert ControllerParams().ankle_range_margin == 0.0
+    free, diagram = theta_des(ControllerParams(ankle_range_margin=None))
     assert not diagram.HasSubsystemNamed("ankle_range")
-    margin = 0.05
-    bounded, _ = theta_des(ControllerParams(ankle_range_margin=margin))
-    lo, hi = ankle_range_bounds(x[:, 1], JointRanges(), margin)
-    assert np.all((bounded >= lo - 1e-12) & (bounded <= hi + 1e-12))
-    np.testing.assert_array_equal(bounded, np.clip(free, lo, hi))
-    assert np.any(bounded != free)
+    for margin in (0.0, 0.05):
+        bounded, diagram = theta_des(ControllerParams(ankle_range_margin=margin))
+        assert diagram.HasSubsystemNamed("ankle_range")
+        lo, hi = ankle_range_bounds(x[:, 1], JointRanges(), margin)
+        assert np.all((bounded >= lo - 1e-12) & (bounded <= hi + 1e-12))
+        np.testing.assert_array_equal(bounded, np.clip(free, lo, hi))
+        assert np.any(bounded != free)
     with pytest.raises(ValueError, match="ankle_range_margin"):
         ControllerParams(ankle_range_margin=0.4)
 
@@ -268,18 +309,24 @@ def test_case1_closed_loop_is_locally_stable_at_the_equilibrium():
     assert np.max(s.continuous_equivalent.real) < 0
 
 
-def test_stiff_ankle_gains_make_case1_unstable():
-    """The analysis is not a rubber stamp: a stiffer ankle PID destabilizes Case 1."""
-    stiff = ControllerParams(ankle=AnklePIDParams(kp=800.0, ki=400.0, kd=30.0))
-    assert not sampled_data_stability(P, stiff, case=1).stable
+STIFF = AnklePIDParams(kp=800.0, ki=400.0, kd=30.0)
+PENDULUM = Case1Params(design="pendulum")
 
 
-@pytest.mark.parametrize(
-    ("ankle", "grows"), [(AnklePIDParams(), False), (AnklePIDParams(kp=800.0, ki=400.0, kd=30.0), True)]
-)
-def test_simulation_confirms_the_linear_stability_verdict(ankle, grows):
-    """A 0.5 mm lean decays under the default gains and grows under the stiff ones, as the eigenvalues say."""
-    params = ControllerParams(ankle=ankle)
+def test_stiff_ankle_gains_destabilize_the_pendulum_design_not_the_inner_loop_one():
+    """The analysis is not a rubber stamp: with the paper's pendulum model a stiff ankle PID
+    destabilizes Case 1; designed on the inner loop it does not."""
+    assert not sampled_data_stability(P, ControllerParams(case1=PENDULUM, ankle=STIFF), case=1).stable
+    assert sampled_data_stability(P, ControllerParams(ankle=STIFF), case=1).stable
+    weak = ControllerParams(case1=PENDULUM, ankle=AnklePIDParams(kp=50.0, ki=30.0, kd=10.0))
+    assert sampled_data_stability(P, weak, case=1).stable  # the previous defaults
+
+
+@pytest.mark.parametrize(("case1", "grows"), [(Case1Params(), False), (PENDULUM, True)])
+def test_simulation_confirms_the_linear_stability_verdict(case1, grows):
+    """A 0.5 mm lean decays under the default design and grows under the pendulum one with the
+    same stiff ankle, as the eigenvalues say."""
+    params = ControllerParams(case1=case1, ankle=STIFF)
     assert sampled_data_stability(P, params).stable is not grows
     sim = BatchSimulator(body=P, controller=params, batch_size=1, horizon=3.0)
     traj = sim.run(rigid_lean(0.0005, P)[None], record=[0], record_period=0.01).trajectories[0]
@@ -313,7 +360,7 @@ def test_large_lean_falls_for_a_physical_reason():
     assert np.all(m["fall_time"] < 3.0)
 
 
-@pytest.mark.parametrize("force", [60.0, -60.0])
+@pytest.mark.parametrize("force", [100.0, -80.0])
 def test_one_kick_passes_through_the_cases_in_order(force):
     sim = BatchSimulator(body=P, batch_size=1, horizon=6.0)
     kick = np.array([[[1.0, 1.1, force, 0.0]]])
@@ -331,24 +378,36 @@ def test_one_kick_passes_through_the_cases_in_order(force):
     assert len(kicked) == 100
 
 
-def test_a_100_n_kick_is_recovered_by_the_defaults_and_not_by_the_previous_case2_case3():
-    """Issue 3: C2 = 0.5 rad, no preview and the torso-damping Case 3 recover a kick the old ones did not."""
-    from logbalance.systems.controller_params import Case3Params
+def test_small_kicks_stay_in_case1():
+    """With the stiff ankle a 60 N kick never leaves Case 1 (the weak one needed Cases 2 and 3)."""
+    sim = BatchSimulator(body=P, batch_size=2, horizon=6.0)
+    kicks = np.array([[[1.0, 1.1, 60.0, 0.0]], [[1.0, 1.1, -60.0, 0.0]]])
+    result = sim.run(np.tile(equilibrium(P).state, (2, 1)), kicks)
+    m = result.metrics
+    assert m["stabilized"].all(), m
+    assert (m["time_case2"] == 0).all() and (m["time_case3"] == 0).all()
 
+
+def test_kicks_are_recovered_by_the_defaults_and_not_by_the_previous_weak_ankle():
+    """Issue 3: the stiff ankle with the inner-loop Case 1 design and theta_des inside the ankle's
+    range recovers kicks that the previous defaults (kp 50, pendulum design, no bound) fell from."""
     previous = ControllerParams(
-        case2=Case2Params(c2=0.05, preview=0.05),
-        case3=Case3Params(q_beta=100.0, q_beta_dot=10.0, q_com=100.0, q_com_dot=10.0, r_contact=1.0),
+        case1=Case1Params(design="pendulum"),
+        ankle=AnklePIDParams(kp=50.0, ki=30.0, kd=10.0),
+        ankle_range_margin=None,
     )
-    kick = np.array([[[1.0, 1.1, 100.0, 0.0]]])
-    x0 = equilibrium(P).state[None]
-    new = BatchSimulator(body=P, batch_size=1, horizon=6.0).run(x0, kick, record=[0])
-    old = BatchSimulator(body=P, controller=previous, batch_size=1, horizon=6.0).run(x0, kick).metrics.iloc[0]
-    m, case = new.metrics.iloc[0], new.trajectories[0]["case"].to_numpy()
-    assert m["stabilized"], m
-    visited = case[np.r_[True, case[1:] != case[:-1]]]
-    assert list(visited[:3]) == [1, 2, 3] and visited[-1] == 1, visited
-    assert 0 < m["case2_longest"] < 1.0
-    assert old["fallen"] and old["fall_reason"] in ("hip_flexion", "ankle_dorsiflexion"), old
+    forces = [-100.0, 150.0]
+    kicks = np.array([[[1.0, 1.1, f, 0.0]] for f in forces])
+    x0 = np.tile(equilibrium(P).state, (2, 1))
+    new = BatchSimulator(body=P, batch_size=2, horizon=6.0).run(x0, kicks, record=[0, 1])
+    old = BatchSimulator(body=P, controller=previous, batch_size=2, horizon=6.0).run(x0, kicks).metrics
+    for i in range(2):
+        m, case = new.metrics.iloc[i], new.trajectories[i]["case"].to_numpy()
+        assert m["stabilized"], m
+        visited = case[np.r_[True, case[1:] != case[:-1]]]
+        assert list(visited[:3]) == [1, 2, 3] and visited[-1] == 1, visited
+        assert 0 < m["case2_longest"] < 1.0
+    assert list(old["fall_reason"]) == ["ankle_dorsiflexion", "hip_flexion"], old
 
 
 def test_flat_ground_baseline_fails_where_the_switched_controller_does_not():
