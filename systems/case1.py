@@ -35,7 +35,7 @@ class Case1Planner(BatchedSystem):
     """x_contact_des = -K s [m]. Input ``features``; output ``x_contact_des``.
 
     s = [COM_x, COM_x_dot] for a (1, 2) gain (the pendulum model), or every
-    feature (FEATURES) for a (1, 8) gain (the "plant" design model).
+    feature (FEATURES) for a (1, 8) gain (the "inner_loop" design).
     """
 
     def __init__(self, gain: np.ndarray, batch_size: int = 1):

@@ -19,13 +19,8 @@ class Case3Planner(BatchedSystem):
 
     def __init__(self, gain: np.ndarray, tau2_eq: float, batch_size: int = 1):
         super().__init__(batch_size)
-        k = np.asarray(gain, dtype=float).reshape(2, -1)
-        if k.shape[1] == 4:
-            cols = [F["beta_tilde"], F["beta_tilde_dot"], F["COM_x"], F["COM_x_dot"]]
-        elif k.shape[1] == len(F):
-            cols = list(range(len(F)))
-        else:
-            raise ValueError(f"Case 3 gain of {k.shape[1]} columns: expected 4 or {len(F)}")
+        k = np.asarray(gain, dtype=float).reshape(2, 4)
+        cols = [F["beta_tilde"], F["beta_tilde_dot"], F["COM_x"], F["COM_x_dot"]]
         self.declare_input("features", len(F))
 
         def u(context):

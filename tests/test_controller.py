@@ -86,6 +86,8 @@ def test_inner_loop_gain_is_drakes_discrete_lqr_and_stabilizes_its_model():
 
     params = ControllerParams()
     assert params.case1.design == "inner_loop"
+    with pytest.raises(ValueError, match="Case1Params.design = 'magic'"):
+        Case1Params(design="magic")
     k_f = lqr_gains(P, params).case1
     assert k_f.shape == (1, 8)
     a, b = case1_inner_loop_model(P, params)
