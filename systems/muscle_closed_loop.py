@@ -70,11 +70,11 @@ def build_muscle_controller(
 
     ``controller`` supplies the control period, the Case 1 ankle planner's
     weights and theta_des limit ("case1"), or the whole switched torque
-    controller ("switched"). ``gains`` defaults to lqr_gains(body, controller); the Case 1
-    planner always uses the pendulum design (Case1Params.design = "pendulum").
+    controller ("switched"). ``gains`` defaults to lqr_gains(body, controller); the
+    Case 1 planner always uses the pendulum design (Case1Params.design = "pendulum"), so
+    gains of another design are recomputed for it.
     """
     n = check_batch_size(batch_size)
-    gains = lqr_gains(body, controller) if gains is None else gains
     m = muscles.actuators
     h = controller.control_period
     b = DiagramBuilder()
@@ -100,8 +100,9 @@ def build_muscle_controller(
         # The inner-loop design closes the torque ankle PID, not this loop's muscle ankle, so the
         # muscle controller's planner keeps the paper's pendulum model.
         pendulum = replace(controller, case1=replace(controller.case1, design="pendulum"))
-        case1_gain = gains.case1 if controller.case1.design == "pendulum" else lqr_gains(body, pendulum).case1
-        planner = add("case1_lqr", Case1Planner(case1_gain, n))
+        if gains is None or pendulum != controller:
+            gains = lqr_gains(body, pendulum)
+        planner = add("case1_lqr", Case1Planner(gains.case1, n))
         nl = add(
             "contact_to_theta",
             ContactToFootAngle(body.r, controller.theta_des_limit, controller.literal_asin_sign, n),
