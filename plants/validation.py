@@ -40,3 +40,10 @@ def check_fields(obj: object, *names: str, bound: Bound = "positive", optional: 
         number = check_real(owner, name, value)
         if (bound == "positive" and number <= 0) or (bound == "nonnegative" and number < 0):
             raise ValueError(f"{owner}.{name} = {value!r}: must be {_BOUND_TEXT[bound]}")
+
+
+def check_choice(obj: object, name: str, choices: tuple[str, ...]) -> None:
+    """The named field of ``obj`` is one of ``choices``; ValueError naming ``Class.name`` if not."""
+    value = getattr(obj, name)
+    if value not in choices:
+        raise ValueError(f"{type(obj).__name__}.{name} = {value!r}: must be one of {', '.join(choices)}")

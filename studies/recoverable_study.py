@@ -25,7 +25,7 @@ import pandas as pd
 
 from logbalance.analysis.recoverable_set import GUESSES, find_edge
 from logbalance.plants.human_limits import HUMAN, JointRanges, TorqueLimits
-from logbalance.plants.validation import check_fields
+from logbalance.plants.validation import check_choice, check_fields
 
 if TYPE_CHECKING:  # the runner imports this module; these are for annotations only
     from logbalance.studies.runner import Chunk, ChunkResult
@@ -71,12 +71,8 @@ class RecoverableSetParams:
     iterations: int = 300
 
     def __post_init__(self) -> None:
-        if self.side not in SIDES:
-            raise ValueError(f"RecoverableSetParams.side = {self.side!r}: must be one of {', '.join(SIDES)}")
-        if self.solver not in SOLVERS:
-            raise ValueError(
-                f"RecoverableSetParams.solver = {self.solver!r}: must be one of {', '.join(SOLVERS)}"
-            )
+        check_choice(self, "side", SIDES)
+        check_choice(self, "solver", SOLVERS)
         if not isinstance(self.limits, TorqueLimits):
             raise TypeError("RecoverableSetParams.limits must be a TorqueLimits")
         check_fields(self, "recovery_time", "tol", "inner", "outer")

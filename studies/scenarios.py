@@ -31,6 +31,7 @@ from logbalance.plants import initial_conditions as ic_families
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import STATE_NAMES
 from logbalance.plants.rolling_contact import contact_distance
+from logbalance.plants.validation import check_choice
 
 #: Distribution kinds a spec may name, with their parameters.
 DISTRIBUTIONS: dict[str, tuple[str, ...]] = {"normal": ("mean", "std"), "uniform": ("low", "high")}
@@ -171,10 +172,7 @@ class InitialCondition:
     beta_dot: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.family not in FAMILIES:
-            raise ValueError(
-                f"InitialCondition.family = {self.family!r}: must be one of {', '.join(FAMILIES)}"
-            )
+        check_choice(self, "family", FAMILIES)
         if self.family == "equilibrium" and self.com_x != 0:
             raise ValueError(
                 f"InitialCondition.com_x = {self.com_x!r}: the equilibrium has COM_x = 0; "
@@ -263,11 +261,7 @@ class KickProtocol:
             raise ValueError(f"KickProtocol.mean = {self.mean!r}: must be finite")
         if not (math.isfinite(self.std) and self.std >= 0):
             raise ValueError(f"KickProtocol.std = {self.std!r}: must be >= 0")
-        if self.distribution not in KICK_DISTRIBUTIONS:
-            raise ValueError(
-                f"KickProtocol.distribution = {self.distribution!r}: "
-                f"must be one of {', '.join(KICK_DISTRIBUTIONS)}"
-            )
+        check_choice(self, "distribution", KICK_DISTRIBUTIONS)
         intervals = self.window / self.duration
         if abs(intervals - round(intervals)) > 1e-9 * intervals:
             raise ValueError(

@@ -75,6 +75,7 @@ from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_limits import HUMAN, HUMAN_PER_LEG, TorqueLimits
 from logbalance.plants.muscle_geometry import torque_capacity
 from logbalance.plants.muscle_params import MuscleParams
+from logbalance.plants.validation import check_choice
 from logbalance.studies.recoverable_study import RecoverableSetParams
 from logbalance.studies.scenarios import (
     DISTRIBUTIONS,
@@ -154,8 +155,7 @@ class StudySettings:
     def __post_init__(self) -> None:
         if self.seed < 0:
             raise ValueError(f"StudySettings.seed = {self.seed!r}: must be >= 0")
-        if self.kind not in KINDS:
-            raise ValueError(f"StudySettings.kind = {self.kind!r}: must be one of {', '.join(KINDS)}")
+        check_choice(self, "kind", KINDS)
         if self.runs < 1:
             raise ValueError(f"StudySettings.runs = {self.runs!r}: must be >= 1")
         if not (math.isfinite(self.horizon) and self.horizon > 0):

@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass, field, fields
 
 from logbalance.plants.human_limits import JointRanges, TorqueLimits
-from logbalance.plants.validation import check_fields
+from logbalance.plants.validation import check_choice, check_fields
 
 DESIGN_MODELS = ("paper", "linearized")
 CASE1_DESIGNS = ("pendulum", "inner_loop")
@@ -62,9 +62,7 @@ class Case1Params:
     hip_kd: float = 150.0
 
     def __post_init__(self) -> None:
-        if self.design not in CASE1_DESIGNS:
-            known = ", ".join(CASE1_DESIGNS)
-            raise ValueError(f"Case1Params.design = {self.design!r}: must be one of {known}")
+        check_choice(self, "design", CASE1_DESIGNS)
         check_fields(self, "q_com", "r_contact", "hip_kp")
         check_fields(self, "q_com_dot", "hip_kd", bound="nonnegative")
 
@@ -113,9 +111,7 @@ class Case2Params:
     preview: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.model not in CASE2_MODELS:
-            known = ", ".join(CASE2_MODELS)
-            raise ValueError(f"Case2Params.model = {self.model!r}: must be one of {known}")
+        check_choice(self, "model", CASE2_MODELS)
         check_fields(self, "q_com", "r_tau2")
         check_fields(
             self, "q_com_dot", "q_beta", "q_beta_dot", "contact_ratio", "c2", "preview", bound="nonnegative"
@@ -323,9 +319,7 @@ class ControllerParams:
                     f"ControllerParams.ankle_range_margin = {self.ankle_range_margin!r}: "
                     f"must lie in [0, {top:.6g}) rad (the ankle's smaller range)"
                 )
-        if self.design_model not in DESIGN_MODELS:
-            known = ", ".join(DESIGN_MODELS)
-            raise ValueError(f"ControllerParams.design_model = {self.design_model!r}: must be one of {known}")
+        check_choice(self, "design_model", DESIGN_MODELS)
         if not 0 < self.theta_des_limit < math.pi / 2:
             raise ValueError(
                 f"ControllerParams.theta_des_limit = {self.theta_des_limit!r}: must lie in (0, pi/2)"

@@ -20,6 +20,7 @@ from pydrake.systems.framework import Diagram
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import COM_NAMES, CONTACT_NAMES, STATE_NAMES
+from logbalance.plants.validation import check_choice
 from logbalance.systems.closed_loop import build_closed_loop
 from logbalance.systems.controller_params import ControllerParams
 from logbalance.systems.fall_monitor import FALL_REASONS, METRICS, FallCriteria, M
@@ -61,10 +62,7 @@ class IntegratorParams:
     steps_per_period: int = 1
 
     def __post_init__(self) -> None:
-        if self.scheme not in INTEGRATORS:
-            raise ValueError(
-                f"IntegratorParams.scheme = {self.scheme!r}: must be one of {', '.join(INTEGRATORS)}"
-            )
+        check_choice(self, "scheme", INTEGRATORS)
         if (
             isinstance(self.steps_per_period, bool)
             or not isinstance(self.steps_per_period, int)
