@@ -259,6 +259,38 @@ class SupervisorParams:
 
 
 @dataclass(frozen=True)
+class RangeFilterParams:
+    """The joint-range safety filter on the joint torques (systems/range_filter.py).
+
+    Attributes
+    ----------
+    enabled : bool
+        Filter the torques so that no ankle or hip range is crossed. Default
+        False: the paper's controller, whose model has no joint ranges.
+    rate : float
+        The barrier's rate lam [1/s], > 0: h'' + 2 lam h' + lam^2 h >= 0 for
+        each range's margin h [rad]. Larger lets a joint approach its range
+        faster before the filter acts.
+    margin : float
+        [rad], >= 0: how far inside each range the filter holds the joint.
+    tau1_scale, tau2_scale : float
+        [N m], > 0: the filter changes the command as little as it can in the
+        norm sum ((tau_i - tau_cmd_i) / scale_i)^2, so a larger scale makes
+        that torque the readier to change.
+    """
+
+    enabled: bool = False
+    rate: float = 40.0
+    margin: float = 0.0
+    tau1_scale: float = 1.0
+    tau2_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        check_fields(self, "rate", "tau1_scale", "tau2_scale")
+        check_fields(self, "margin", bound="nonnegative")
+
+
+@dataclass(frozen=True)
 class ControllerParams:
     """The switched multi-layer torque controller.
 
@@ -291,6 +323,8 @@ class ControllerParams:
     ankle_hold_when_limited : bool
         Freeze the ankle PID's integral while that bound holds theta_des
         (an anti-windup for it). Default False.
+    range_filter : RangeFilterParams
+        The joint-range safety filter after the joint torques (off by default).
     """
 
     control_period: float = 1e-3
@@ -306,6 +340,7 @@ class ControllerParams:
     joint_ranges: JointRanges = field(default_factory=JointRanges)
     ankle_range_margin: float | None = 0.0
     ankle_hold_when_limited: bool = False
+    range_filter: RangeFilterParams = field(default_factory=RangeFilterParams)
 
     def __post_init__(self) -> None:
         check_fields(self, "control_period")
@@ -325,13 +360,14 @@ class ControllerParams:
                 f"ControllerParams.theta_des_limit = {self.theta_des_limit!r}: must lie in (0, pi/2)"
             )
         for f in fields(self):
-            if f.name in ("case1", "case2", "case3", "ankle", "supervisor"):
+            if f.name in ("case1", "case2", "case3", "ankle", "supervisor", "range_filter"):
                 expected = {
                     "case1": Case1Params,
                     "case2": Case2Params,
                     "case3": Case3Params,
                     "ankle": AnklePIDParams,
                     "supervisor": SupervisorParams,
+                    "range_filter": RangeFilterParams,
                 }[f.name]
                 if not isinstance(getattr(self, f.name), expected):
                     raise TypeError(f"ControllerParams.{f.name} must be a {expected.__name__}")

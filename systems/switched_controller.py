@@ -47,7 +47,18 @@ from logbalance.systems.controller_params import ControllerParams
 from logbalance.systems.design_models import LqrGains, lqr_gains
 from logbalance.systems.foot_angle import ComToFootAngle, ContactToFootAngle, FootAngleLimits
 from logbalance.systems.joint_torques import JointTorques
+from logbalance.systems.range_filter import RangeFilter
 from logbalance.systems.supervisor import CaseSupervisor
+
+
+def torque_bounds(params: ControllerParams) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) [N m] on [tau1, tau2]: the torque limits, and the ankle's contact floor."""
+    lim = params.torque_limits
+    lower = np.full(2, -np.inf) if lim is None else np.array(lim.lower, dtype=float)
+    upper = np.full(2, np.inf) if lim is None else np.array(lim.upper, dtype=float)
+    if params.ankle.contact_floor is not None:
+        lower[0] = max(lower[0], params.ankle.contact_floor)
+    return lower, upper
 
 
 def build_switched_controller(
@@ -125,9 +136,19 @@ def build_switched_controller(
     c(pid.GetOutputPort("tau1"), torques.GetInputPort("tau1"))
     c(selector.GetOutputPort("tau2"), torques.GetInputPort("tau2"))
 
+    tau = torques.GetOutputPort("tau")
+    if params.range_filter.enabled:
+        lower, upper = torque_bounds(params)
+        safe = add(
+            "range_filter", RangeFilter(body, params.joint_ranges, params.range_filter, lower, upper, n)
+        )
+        c(tau, safe.GetInputPort("tau"))
+        c(sample.get_output_port(), safe.GetInputPort("state"))
+        tau = safe.GetOutputPort("tau")
+
     b.ExportInput(sample.get_input_port(), "state")
     b.ConnectInput("state", supervisor.GetInputPort("state"))
-    b.ExportOutput(torques.GetOutputPort("tau"), "tau")
+    b.ExportOutput(tau, "tau")
     b.ExportOutput(supervisor.GetOutputPort("case"), "case")
     b.ExportOutput(theta_des, "theta_des")
     diagram = b.Build()

@@ -157,6 +157,7 @@ BAD_SPECS = [
     ("[bodyy]\nr = 0.1\n", "x.toml: bodyy: unknown key; the top level takes"),
     ('[body]\nm1 = "35"\n', "x.toml: body.m1 = '35': must be a real number"),
     ("[controller.case1]\nhip_kp = true\n", "x.toml: controller.case1.hip_kp = True: must be a real number"),
+    ("[controller.range_filter]\nrate = 0.0\n", "x.toml: controller.range_filter.rate = 0.0: must be > 0"),
     ("runs = 2.5\n", "x.toml: runs = 2.5: must be an integer"),
     ("[controller]\ncontrol_period = 0.0\n", "x.toml: controller.control_period = 0.0: must be > 0"),
     ("[controller]\ncontrol_period = -1e-3\n", "x.toml: controller.control_period = -0.001: must be > 0"),

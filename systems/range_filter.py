@@ -1,0 +1,177 @@
+"""A safety filter that keeps the joints inside their anatomical ranges (a control barrier function).
+
+The paper's model has no joint ranges; the fall monitor has (FallCriteria).
+This layer, after the joint torques, changes the commanded [tau1, tau2] as
+little as it must so that no ankle or hip range is crossed. For each range
+written as h(q) = (limit - margin) - s . q >= 0 (the joint rows of
+``JointRanges.linear_bounds``), it asks the exponential barrier condition of
+relative degree two,
+
+    h'' + 2 lam h' + lam^2 h >= 0,
+
+which keeps h >= 0 for all time when it holds from a start with h >= 0 and
+h' >= -lam h (Nguyen & Sreenath 2016, "Exponential control barrier functions
+for enforcing high relative-degree safety-critical constraints"). With
+h' = -s . v and h'' = -s . q'', and q'' = M^-1 (B tau - c - g) affine in tau
+(Eq. (1) without the hip force, which the controller does not measure), each
+condition is a half-plane in (tau1, tau2):
+
+    (s . M^-1 B) tau <= s . M^-1 (c + g) - 2 lam s . v + lam^2 h.
+
+The filter returns the torque nearest the command in the norm
+sum_i ((tau_i - tau_cmd_i) / scale_i)^2 that meets every condition and the
+torque bounds (the ankle PID's contact floor and the torque limits, which are
+hard). The two-variable quadratic program is solved exactly, per instance, by
+enumerating its candidate active sets (none, each row, each pair of rows).
+Where the conditions cannot all be met within the bounds, it takes the
+candidate within the bounds with the least total violation of the conditions.
+Every operation is elementwise, so an instance's torque does not depend on
+its batch.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from logbalance.plants import dynamics
+from logbalance.plants.body_params import BodyParams
+from logbalance.plants.human_limits import JointRanges
+from logbalance.systems.batched import BatchedSystem, interleave
+from logbalance.systems.controller_params import RangeFilterParams
+
+#: The joint rows of JointRanges.linear_bounds (dorsiflexion, plantarflexion, hip extension, flexion).
+JOINT_ROWS = slice(2, 6)
+#: Stand-in for an absent torque bound [N m]: far outside any torque the controller commands.
+UNBOUNDED = 1e9
+#: Slack [N m] within which a candidate counts as meeting a row.
+FEASIBILITY_TOL = 1e-7
+
+
+def barrier_rows(
+    x: np.ndarray, body: BodyParams, ranges: JointRanges, rate: float, margin: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(G, b), shapes (N, 4, 2) and (N, 4): the barrier conditions as G tau <= b [N m].
+
+    x is (N, 6) [theta, alpha, beta, rates]; rows in the order of
+    ``JointRanges.linear_bounds``' joint rows.
+    """
+    q, v = x[:, :3], x[:, 3:]
+    m = dynamics.mass_matrix(q, body)
+    drift = dynamics.solve_symmetric3(m, -dynamics.bias(q, v, body))  # q'' at tau = 0 [rad/s^2]
+    n = x.shape[0]
+    per_tau1 = dynamics.solve_symmetric3(m, np.tile([-1.0, 1.0, 0.0], (n, 1)))  # M^-1 B[:, 0]
+    per_tau2 = dynamics.solve_symmetric3(m, np.tile([0.0, -1.0, 1.0], (n, 1)))  # M^-1 B[:, 1]
+    a, ub = ranges.linear_bounds()
+    s, limit = a[JOINT_ROWS], ub[JOINT_ROWS] - margin
+
+    def dot(row: np.ndarray, w: np.ndarray) -> np.ndarray:
+        return row[0] * w[:, 0] + row[1] * w[:, 1] + row[2] * w[:, 2]
+
+    g = np.zeros((n, len(s), 2))
+    b = np.zeros((n, len(s)))
+    for i, row in enumerate(s):
+        h = limit[i] - dot(row, q)
+        h_dot = -dot(row, v)
+        g[:, i, 0] = dot(row, per_tau1)
+        g[:, i, 1] = dot(row, per_tau2)
+        b[:, i] = -dot(row, drift) + 2.0 * rate * h_dot + rate**2 * h
+    return g, b
+
+
+def nearest_feasible(
+    command: np.ndarray, g: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray, scale: np.ndarray
+) -> np.ndarray:
+    """(N, 2) torques nearest ``command`` in the scaled norm with g tau <= b and lower <= tau <= upper.
+
+    command (N, 2); g (N, m, 2); b (N, m); lower, upper, scale (2,). The bounds
+    are hard, the rows soft: without a point that meets every row within the
+    bounds, the candidate within the bounds with the least summed row
+    violation (then the nearest) is returned. ``command`` must lie within the bounds.
+    """
+    lower, upper = np.clip(lower, -UNBOUNDED, UNBOUNDED), np.clip(upper, -UNBOUNDED, UNBOUNDED)
+    # Most instances, most of the time, already meet every row: only the others are solved.
+    met = (g[..., 0] * command[:, :1] + g[..., 1] * command[:, 1:] <= b).all(axis=1)
+    if met.all():
+        return command
+    out = command.copy()
+    bad = ~met
+    out[bad] = _solve(command[bad], g[bad], b[bad], lower, upper, scale)
+    return out
+
+
+def _solve(
+    command: np.ndarray, g: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray, scale: np.ndarray
+) -> np.ndarray:
+    """nearest_feasible's program by enumeration of its active sets (finite bounds)."""
+    n = command.shape[0]
+    # z = (tau - command) / scale; the bounds become four more rows, hard.
+    box_g = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]]) * np.tile(scale, 2)[:, None]
+    box_b = np.concatenate([upper - command, command - lower], axis=1)
+    gz = np.concatenate([g * scale, np.broadcast_to(box_g, (n, 4, 2))], axis=1)
+    cz = np.concatenate([b - (g[..., 0] * command[:, :1] + g[..., 1] * command[:, 1:]), box_b], axis=1)
+    rows = gz.shape[1]
+    soft = g.shape[1]
+
+    candidates = [np.zeros((n, 2))]
+    for i in range(rows):
+        gi, ci = gz[:, i], cz[:, i]
+        norm2 = gi[:, 0] ** 2 + gi[:, 1] ** 2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            candidates.append(np.where(norm2[:, None] > 0, gi * (ci / norm2)[:, None], np.nan))
+    for i, j in itertools.combinations(range(rows), 2):
+        gi, gj, ci, cj = gz[:, i], gz[:, j], cz[:, i], cz[:, j]
+        det = gi[:, 0] * gj[:, 1] - gi[:, 1] * gj[:, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z0 = (ci * gj[:, 1] - cj * gi[:, 1]) / det
+            z1 = (gi[:, 0] * cj - gj[:, 0] * ci) / det
+        ok = np.abs(det) > 1e-12
+        candidates.append(np.where(ok[:, None], np.column_stack([z0, z1]), np.nan))
+    z = np.stack(candidates, axis=1)  # (N, K, 2)
+
+    # (N, K, rows): by how much candidate k exceeds each row
+    excess = gz[:, None, :, 0] * z[..., 0:1] + gz[:, None, :, 1] * z[..., 1:2] - cz[:, None, :]
+    excess = np.where(np.isnan(excess), np.inf, excess)
+    within_bounds = (excess[..., soft:] <= FEASIBILITY_TOL).all(axis=-1)
+    violation = np.clip(excess[..., :soft], 0.0, None).sum(axis=-1)
+    violation = np.where(violation <= FEASIBILITY_TOL, 0.0, violation)
+    cost = z[..., 0] ** 2 + z[..., 1] ** 2
+    # Lexicographic: within the bounds, then least violation, then nearest.
+    key_violation = np.where(within_bounds, violation, np.inf)
+    best_violation = key_violation.min(axis=1, keepdims=True)
+    key_cost = np.where(key_violation <= best_violation, cost, np.inf)
+    best = np.argmin(key_cost, axis=1)
+    chosen = z[np.arange(n), best]
+    return command + chosen * scale
+
+
+class RangeFilter(BatchedSystem):
+    """Inputs ``tau`` (commanded [tau1, tau2] N m) and ``state``; output ``tau``, filtered.
+
+    See the module docstring. ``lower`` and ``upper`` (2,) [N m] are the hard
+    torque bounds (the contact floor and any torque limits; +-inf for none).
+    """
+
+    def __init__(
+        self,
+        body: BodyParams,
+        ranges: JointRanges,
+        params: RangeFilterParams,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        batch_size: int = 1,
+    ):
+        super().__init__(batch_size)
+        lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+        scale = np.array([params.tau1_scale, params.tau2_scale])
+        self.declare_input("tau", 2)
+        self.declare_input("state", 6)
+
+        def law(context):
+            x = self.read(context, "state")
+            command = np.clip(self.read(context, "tau"), lo, hi)
+            g, b = barrier_rows(x, body, ranges, params.rate, params.margin)
+            return interleave(nearest_feasible(command, g, b, lo, hi, scale))
+
+        self.declare_direct_output("tau", 2, law, ("tau", "state"))

@@ -1,0 +1,150 @@
+"""The joint-range safety filter: its barrier rows, its quadratic program, and its effect in the loop."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from pydrake.solvers import MathematicalProgram, Solve
+
+from logbalance.plants import BodyParams, dynamics, equilibrium
+from logbalance.plants.human_limits import JointRanges
+from logbalance.plants.initial_conditions import rigid_lean
+from logbalance.systems.controller_params import ControllerParams, RangeFilterParams
+from logbalance.systems.range_filter import RangeFilter, barrier_rows, nearest_feasible
+from logbalance.systems.simulation import BatchSimulator
+from logbalance.systems.switched_controller import build_switched_controller
+
+P = BodyParams()
+RANGES = JointRanges()
+
+
+def _states(n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return np.tile(equilibrium(P).state, (n, 1)) + rng.normal(0, [0.1, 0.1, 0.3, 1.0, 1.0, 2.0], (n, 6))
+
+
+def test_barrier_rows_are_the_barrier_condition_of_the_equations_of_motion():
+    """G tau - b = -(h'' + 2 lam h' + lam^2 h), with h'' from plants.dynamics at that tau."""
+    x = _states(20, 1)
+    rng = np.random.default_rng(2)
+    tau = rng.normal(70.0, 200.0, (20, 2))
+    lam, margin = 15.0, 0.02
+    g, b = barrier_rows(x, P, RANGES, lam, margin)
+    qdd = dynamics.forward_dynamics(x[:, :3], x[:, 3:], tau, np.zeros((20, 2)), P)
+    a, ub = RANGES.linear_bounds()
+    for i, row in enumerate(a[2:6]):
+        h = ub[2 + i] - margin - x[:, :3] @ row
+        h_dot = -x[:, 3:] @ row
+        h_ddot = -qdd @ row
+        lhs = g[:, i, 0] * tau[:, 0] + g[:, i, 1] * tau[:, 1] - b[:, i]
+        np.testing.assert_allclose(lhs, -(h_ddot + 2 * lam * h_dot + lam**2 * h), rtol=1e-9, atol=1e-6)
+
+
+def _drake_nearest(command, g, b, lower, upper, scale) -> float:
+    """The program's optimal cost from Drake's own QP solver."""
+    prog = MathematicalProgram()
+    t = prog.NewContinuousVariables(2, "tau")
+    w = np.diag(2.0 / scale**2)
+    prog.AddQuadraticCost(w, -w @ command, t)
+    prog.AddLinearConstraint(g, np.full(len(b), -np.inf), b, t)
+    prog.AddBoundingBoxConstraint(lower, upper, t)
+    result = Solve(prog)
+    assert result.is_success()
+    return float(np.sum(((result.GetSolution(t) - command) / scale) ** 2))
+
+
+def test_nearest_feasible_solves_the_quadratic_program():
+    """Against Drake's QP solver on random feasible programs: feasible, and no farther from the command."""
+    rng = np.random.default_rng(3)
+    n, m = 40, 4
+    lower, upper, scale = np.array([5.0, -300.0]), np.array([260.0, 300.0]), np.array([1.0, 2.0])
+    command = rng.uniform([5.0, -300.0], [260.0, 300.0], (n, 2))
+    g = rng.normal(0.0, 1.0, (n, m, 2))
+    anchor = rng.uniform([20.0, -200.0], [240.0, 200.0], (n, 2))  # a point every row admits
+    b = np.einsum("nmk,nk->nm", g, anchor) + rng.uniform(0.0, 50.0, (n, m))
+    out = nearest_feasible(command, g, b, lower, upper, scale)
+    assert np.all(np.einsum("nmk,nk->nm", g, out) <= b + 1e-6)
+    assert np.all(out >= lower - 1e-9) and np.all(out <= upper + 1e-9)
+    cost = np.sum(((out - command) / scale) ** 2, axis=1)
+    active = 0
+    for i in range(n):
+        assert cost[i] <= _drake_nearest(command[i], g[i], b[i], lower, upper, scale) * (1 + 1e-6) + 1e-6
+        active += cost[i] > 0
+    assert active > n // 2  # the programs do bind: the check is not on commands already feasible
+
+
+def test_a_feasible_command_passes_unchanged_and_conflicts_keep_the_bounds():
+    lower, upper, scale = np.array([5.0, -np.inf]), np.array([np.inf, np.inf]), np.ones(2)
+    command = np.array([[60.0, 70.0]])
+    g = np.array([[[1.0, 0.0], [0.0, 1.0]]])
+    b = np.array([[100.0, 100.0]])
+    np.testing.assert_array_equal(nearest_feasible(command, g, b, lower, upper, scale), command)
+    # tau1 <= 0 conflicts with the contact floor tau1 >= 5: the floor holds, the row is violated least.
+    out = nearest_feasible(command, np.array([[[1.0, 0.0]]]), np.array([[0.0]]), lower, upper, scale)
+    np.testing.assert_allclose(out, [[5.0, 70.0]], atol=1e-9)
+
+
+def test_filter_gives_the_same_torques_in_any_batch():
+    x = _states(9, 4)
+    rng = np.random.default_rng(5)
+    tau = rng.normal(70.0, 400.0, (9, 2))
+    params = RangeFilterParams(enabled=True)
+
+    def run(xs, ts):
+        f = RangeFilter(P, RANGES, params, np.array([5.0, -np.inf]), np.full(2, np.inf), len(xs))
+        ctx = f.CreateDefaultContext()
+        f.GetInputPort("tau").FixValue(ctx, ts.reshape(-1))
+        f.GetInputPort("state").FixValue(ctx, xs.reshape(-1))
+        return f.GetOutputPort("tau").Eval(ctx)
+
+    whole = run(x, tau)
+    assert not np.array_equal(whole, tau.reshape(-1))  # some instances are filtered
+    for i in range(9):
+        np.testing.assert_array_equal(run(x[i : i + 1], tau[i : i + 1]), whole[2 * i : 2 * i + 2])
+
+
+def test_filter_is_off_by_default_and_wired_when_enabled():
+    names = {s.get_name() for s in build_switched_controller(body=P).GetSystems()}
+    assert "range_filter" not in names
+    on = ControllerParams(range_filter=RangeFilterParams(enabled=True))
+    names = {s.get_name() for s in build_switched_controller(body=P, params=on).GetSystems()}
+    assert "range_filter" in names
+
+
+def test_filter_keeps_the_ankle_in_range_where_the_controller_alone_leaves_it():
+    """A 4.8 cm lean back: the defaults pass the dorsiflexion range at 0.22 s; filtered, the ankle holds."""
+    x0 = rigid_lean(-0.048, P)[None]
+    kicks = np.zeros((1, 3, 4))
+    ankle_max = RANGES.ankle_dorsiflexion_max
+
+    def run(params):
+        sim = BatchSimulator(body=P, controller=params, batch_size=1, horizon=0.5)
+        r = sim.run(x0, kicks, record=[0])
+        tr = r.trajectories[0]
+        return r.metrics.iloc[0], float((tr.theta - tr.alpha).max())
+
+    plain, _ = run(ControllerParams())
+    assert plain.fall_reason == "ankle_dorsiflexion" and plain.fall_time < 0.3
+    filtered, peak = run(ControllerParams(range_filter=RangeFilterParams(enabled=True)))
+    assert not filtered.fallen
+    assert peak <= ankle_max + 1e-3
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: RangeFilterParams(rate=0.0), "RangeFilterParams.rate = 0.0: must be > 0"),
+        (lambda: RangeFilterParams(margin=-0.1), "RangeFilterParams.margin = -0.1: must be >= 0"),
+        (lambda: RangeFilterParams(tau2_scale=-1.0), "RangeFilterParams.tau2_scale = -1.0: must be > 0"),
+        (
+            lambda: replace(ControllerParams(), range_filter="on"),
+            "ControllerParams.range_filter must be a RangeFilterParams",
+        ),
+    ],
+)
+def test_bad_filter_parameters_are_refused(make, message):
+    with pytest.raises((ValueError, TypeError)) as err:
+        make()
+    assert message in str(err.value)
