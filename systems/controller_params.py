@@ -22,6 +22,7 @@ from logbalance.plants.validation import check_choice, check_fields
 DESIGN_MODELS = ("paper", "linearized")
 CASE1_DESIGNS = ("pendulum", "inner_loop")
 CASE2_MODELS = ("com", "torso")
+COM_SIGNALS = ("com_x", "xcom")
 
 
 @dataclass(frozen=True)
@@ -143,7 +144,7 @@ class Case3Params:
     """
 
     q_beta: float = 250.0
-    q_beta_dot: float = 75.0
+    q_beta_dot: float = 25.0
     q_com: float = 3.0
     q_com_dot: float = 12.5
     r_tau2: float = 1e-3
@@ -203,10 +204,17 @@ class SupervisorParams:
         from  to  when
         1     2   |COM_x| > com_enter_case2
         1     3   |beta_tilde| > beta_enter_case3
-        2     1   |COM_x| < com_exit_case2 and |beta_tilde| < beta_exit_case3
+        2     1   |COM| < com_exit_case2, |COM_x| < com_exit_case2 and |beta_tilde| < beta_exit_case3
         2     3   |COM_x| < com_exit_case2 (torso still off)
         3     2   |COM_x| > com_return_case2 (None: com_enter_case2)
         3     1   |beta_tilde| < beta_exit_case3
+
+    where "COM" in the rows 1 -> 2, 2 -> 1 and 3 -> 2 is com_signal: COM_x itself, or
+    (the default) the extrapolated centre of mass XCoM = COM_x + COM_x_dot / omega0
+    (Hof, Gazendam & Sinke 2005, "The condition for dynamic stability",
+    J. Biomech. 38:1-8), omega0 = sqrt(g / L) with L the COM's height above
+    the contact at the equilibrium, so that a COM moving fast towards the
+    band's edge counts as outside it. Both exits from Case 2 test COM_x as well.
 
     with two minimum dwell times (a hysteresis in time against the 2 <-> 3
     chatter): Case 2 is left only after dwell_case2 in it, and Case 3 for
@@ -221,15 +229,19 @@ class SupervisorParams:
         [m], > com_exit_case2: the COM_x that sends Case 3 back to Case 2;
         None (default) is com_enter_case2, the threshold of Case 1.
     dwell_case2, dwell_case3 : float  [s], >= 0
+    com_signal : str
+        What the rows 1 -> 2, 2 -> 1 and 3 -> 2 test (COM_SIGNALS): "com_x", or
+        "xcom" (the default), the extrapolated centre of mass.
     """
 
     com_enter_case2: float = 0.02
-    com_exit_case2: float = 0.01
+    com_exit_case2: float = 0.005
     beta_enter_case3: float = 0.15
-    beta_exit_case3: float = 0.05
+    beta_exit_case3: float = 0.1
     com_return_case2: float | None = None
     dwell_case2: float = 0.0
     dwell_case3: float = 0.0
+    com_signal: str = "xcom"
 
     @property
     def com_return_threshold(self) -> float:
@@ -239,6 +251,7 @@ class SupervisorParams:
     def __post_init__(self) -> None:
         check_fields(self, "com_enter_case2", "com_exit_case2", "beta_enter_case3", "beta_exit_case3")
         check_fields(self, "dwell_case2", "dwell_case3", bound="nonnegative")
+        check_choice(self, "com_signal", COM_SIGNALS)
         if self.com_return_case2 is not None:
             check_fields(self, "com_return_case2")
             if self.com_return_case2 <= self.com_exit_case2:
@@ -266,7 +279,8 @@ class RangeFilterParams:
     ----------
     enabled : bool
         Filter the torques so that no ankle or hip range is crossed. Default
-        False: the paper's controller, whose model has no joint ranges.
+        True (docs/controller.md: it is what carries the backward edge past
+        5 cm); False is the paper's controller, whose model has no joint ranges.
     rate : float
         The barrier's rate lam [1/s], > 0: h'' + 2 lam h' + lam^2 h >= 0 for
         each range's margin h [rad]. Larger lets a joint approach its range
@@ -279,7 +293,7 @@ class RangeFilterParams:
         that torque the readier to change.
     """
 
-    enabled: bool = False
+    enabled: bool = True
     rate: float = 40.0
     margin: float = 0.0
     tau1_scale: float = 1.0
@@ -324,7 +338,7 @@ class ControllerParams:
         Freeze the ankle PID's integral while that bound holds theta_des
         (an anti-windup for it). Default False.
     range_filter : RangeFilterParams
-        The joint-range safety filter after the joint torques (off by default).
+        The joint-range safety filter after the joint torques (on by default).
     """
 
     control_period: float = 1e-3

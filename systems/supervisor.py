@@ -10,12 +10,15 @@ case may leave it at once).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.systems.batched import BatchedSystem
 from logbalance.systems.controller_params import SupervisorParams
+from logbalance.systems.design_models import paper_constants
 
 
 def next_case(
@@ -24,23 +27,30 @@ def next_case(
     beta_tilde: np.ndarray,
     s: SupervisorParams,
     dwell: np.ndarray | None = None,
+    xcom: np.ndarray | None = None,
 ) -> np.ndarray:
     """One step of the transition table, elementwise over instances.
 
     ``dwell`` is how long [s] each instance has been in its present case
     (None: long enough for any dwell). Case 2 is left only after
     ``s.dwell_case2`` in it, Case 3 for Case 2 only after ``s.dwell_case3``.
+    ``xcom`` is the extrapolated centre of mass [m] that the rows 1 -> 2,
+    2 -> 1 and 3 -> 2 test when ``s.com_signal`` is "xcom" (None: com_x, a
+    body at rest).
     """
     c, b = np.abs(com_x), np.abs(beta_tilde)
+    out = c if s.com_signal == "com_x" or xcom is None else np.abs(xcom)
     dwell = np.full(np.shape(case), np.inf) if dwell is None else np.asarray(dwell)
     new = case.copy()
     in1, in2, in3 = case == 1, case == 2, case == 3
     new[in1 & (b > s.beta_enter_case3)] = 3
-    new[in1 & (c > s.com_enter_case2)] = 2  # falling beats a bent torso
+    new[in1 & (out > s.com_enter_case2)] = 2  # falling beats a bent torso
     back = in2 & (c < s.com_exit_case2) & (dwell >= s.dwell_case2 - 1e-9)
-    new[back] = np.where(b[back] < s.beta_exit_case3, 1, 3)
+    # Back to Case 1 only with the signal that enters Case 2 inside the band too (else 1 <-> 2 chatter).
+    new[back & (b < s.beta_exit_case3) & (out < s.com_exit_case2)] = 1
+    new[back & (b >= s.beta_exit_case3)] = 3
     new[in3 & (b < s.beta_exit_case3)] = 1
-    new[in3 & (c > s.com_return_threshold) & (dwell >= s.dwell_case3 - 1e-9)] = 2
+    new[in3 & (out > s.com_return_threshold) & (dwell >= s.dwell_case3 - 1e-9)] = 2
     return new
 
 
@@ -55,12 +65,15 @@ class CaseSupervisor(BatchedSystem):
         self._dwell = self.DeclareDiscreteState(np.full(self.batch_size, np.inf))
         self.DeclareStateOutputPort("case", self._case)
 
+        omega0 = math.sqrt(paper_constants(body).g_over_L)  # the inverted pendulum's [1/s]
+
         def update(context, discrete_state):
             x = self.read(context, "state")
-            com_x = dynamics.com(x[:, :3], x[:, 3:], body)[:, 0]
+            com = dynamics.com(x[:, :3], x[:, 3:], body)
+            xcom = com[:, 0] + com[:, 2] / omega0
             case = context.get_discrete_state(self._case).get_value()
             dwell = context.get_discrete_state(self._dwell).get_value()
-            new = next_case(case, com_x, x[:, 2] - body.beta0, params, dwell)
+            new = next_case(case, com[:, 0], x[:, 2] - body.beta0, params, dwell, xcom)
             discrete_state.get_mutable_vector(self._case).SetFromVector(new)
             discrete_state.get_mutable_vector(self._dwell).SetFromVector(
                 np.where(new == case, dwell + period, 0.0)
