@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -16,7 +17,9 @@ from logbalance.systems.controller_params import (
     AnklePIDParams,
     Case1Params,
     Case2Params,
+    Case3Params,
     ControllerParams,
+    RangeFilterParams,
     SupervisorParams,
 )
 from logbalance.systems.design_models import linearized_constants, lqr_gains, paper_constants
@@ -224,7 +227,7 @@ def test_supervisor_transition_table():
 
 
 def test_supervisor_dwell_times_hold_cases_2_and_3():
-    s = SupervisorParams(dwell_case2=0.1, dwell_case3=0.2)
+    s = SupervisorParams(dwell_case2=0.1, dwell_case3=0.2, com_exit_case2=0.01, beta_exit_case3=0.05)
     big, small = 0.03, 0.005
     cases = np.array([2.0, 2.0, 3.0, 3.0, 1.0])
     com = np.array([small, small, big, big, big])
@@ -362,18 +365,39 @@ def test_large_lean_falls_for_a_physical_reason():
     assert np.all(m["fall_time"] < 3.0)
 
 
+def _visited(case: np.ndarray) -> list[int]:
+    """The sequence of cases a run passed through (each stay once)."""
+    return [int(c) for c in case[np.r_[True, case[1:] != case[:-1]]]]
+
+
+#: The supervisor and Case 3 before the extrapolated-COM rule (the paper's table on COM_x).
+COM_X_TABLE = ControllerParams(
+    case3=Case3Params(q_beta_dot=75.0),
+    supervisor=SupervisorParams(com_signal="com_x", com_exit_case2=0.01, beta_exit_case3=0.05),
+    range_filter=RangeFilterParams(enabled=False),
+)
+
+
 @pytest.mark.parametrize("force", [100.0, -80.0])
 def test_one_kick_passes_through_the_cases_in_order(force):
-    sim = BatchSimulator(body=P, batch_size=1, horizon=6.0)
+    """The paper's order after a kick: 1 -> 2 first, Case 3 on the way, back in Case 1 for good;
+    every Case 2 episode under 1 s. On COM_x (the paper's table) exactly 1 -> 2 -> 3 -> 1; the
+    default extrapolated-COM rule alternates 2 <-> 3 (and may re-enter 2 from 1) on the way."""
     kick = np.array([[[1.0, 1.1, force, 0.0]]])
-    result = sim.run(equilibrium(P).state[None], kick, record=[0])
-    m, traj = result.metrics.iloc[0], result.trajectories[0]
-    assert m["stabilized"], m
-    case = traj["case"].to_numpy()
-    visited = case[np.r_[True, case[1:] != case[:-1]]]
-    assert list(visited) == [1, 2, 3, 1], visited
-    assert 0 < m["case2_longest"] < 1.0
-    assert (traj.loc[traj.t < 1.0, "case"] == 1).all()  # nothing happens before the kick
+    for params, exact in ((ControllerParams(), False), (COM_X_TABLE, True)):
+        sim = BatchSimulator(body=P, controller=params, batch_size=1, horizon=6.0)
+        result = sim.run(equilibrium(P).state[None], kick, record=[0])
+        m, traj = result.metrics.iloc[0], result.trajectories[0]
+        assert m["stabilized"], m
+        visited = _visited(traj["case"].to_numpy())
+        if exact:
+            assert visited == [1, 2, 3, 1], visited
+        else:
+            assert visited[:2] == [1, 2] and 3 in visited and visited[-1] == 1, visited
+            assert m["switches"] <= 15, visited
+        assert 0 < m["case2_longest"] < 1.0
+        assert (traj.loc[traj.t < 1.0, "case"] == 1).all()  # nothing happens before the kick
+        assert (traj.loc[traj.t > 3.0, "case"] == 1).all()  # and it is over within 2 s
     # The kick acts over exactly [1.0, 1.1); a row holds what acted over (t - h, t].
     kicked = traj.loc[traj.hip_force_x != 0, "t"]
     assert kicked.min() == pytest.approx(1.001) and kicked.max() == pytest.approx(1.1)
@@ -381,9 +405,9 @@ def test_one_kick_passes_through_the_cases_in_order(force):
 
 
 def test_small_kicks_stay_in_case1():
-    """With the stiff ankle a 60 N kick never leaves Case 1 (the weak one needed Cases 2 and 3)."""
+    """A 40 N kick either way never leaves Case 1 (the extrapolated COM sends +60 N to Case 2)."""
     sim = BatchSimulator(body=P, batch_size=2, horizon=6.0)
-    kicks = np.array([[[1.0, 1.1, 60.0, 0.0]], [[1.0, 1.1, -60.0, 0.0]]])
+    kicks = np.array([[[1.0, 1.1, 40.0, 0.0]], [[1.0, 1.1, -40.0, 0.0]]])
     result = sim.run(np.tile(equilibrium(P).state, (2, 1)), kicks)
     m = result.metrics
     assert m["stabilized"].all(), m
@@ -392,8 +416,9 @@ def test_small_kicks_stay_in_case1():
 
 def test_kicks_are_recovered_by_the_defaults_and_not_by_the_previous_weak_ankle():
     """Issue 3: the stiff ankle with the inner-loop Case 1 design and theta_des inside the ankle's
-    range recovers kicks that the previous defaults (kp 50, pendulum design, no bound) fell from."""
-    previous = ControllerParams(
+    range recovers kicks that the weak-ankle defaults (kp 50, pendulum design, no bound) fell from."""
+    previous = replace(
+        COM_X_TABLE,
         case1=Case1Params(design="pendulum"),
         ankle=AnklePIDParams(kp=50.0, ki=30.0, kd=10.0),
         ankle_range_margin=None,
@@ -404,11 +429,24 @@ def test_kicks_are_recovered_by_the_defaults_and_not_by_the_previous_weak_ankle(
     new = BatchSimulator(body=P, batch_size=2, horizon=6.0).run(x0, kicks, record=[0, 1])
     old = BatchSimulator(body=P, controller=previous, batch_size=2, horizon=6.0).run(x0, kicks).metrics
     for i in range(2):
-        m, case = new.metrics.iloc[i], new.trajectories[i]["case"].to_numpy()
+        m, visited = new.metrics.iloc[i], _visited(new.trajectories[i]["case"].to_numpy())
         assert m["stabilized"], m
-        visited = case[np.r_[True, case[1:] != case[:-1]]]
-        assert list(visited[:3]) == [1, 2, 3] and visited[-1] == 1, visited
+        assert visited[:2] == [1, 2] and 3 in visited and visited[-1] == 1, visited
         assert 0 < m["case2_longest"] < 1.0
+    assert list(old["fall_reason"]) == ["ankle_dorsiflexion", "hip_flexion"], old
+
+
+def test_extrapolated_com_rule_recovers_kicks_the_com_x_table_does_not():
+    """-120 N and 220 N kicks: the defaults recover both; the same controller on the paper's COM_x
+    table (without the range filter) falls from both, the ankle past its dorsiflexion range or the
+    torso past the hip's flexion range."""
+    forces = [-120.0, 220.0]
+    kicks = np.array([[[1.0, 1.1, f, 0.0]] for f in forces])
+    x0 = np.tile(equilibrium(P).state, (2, 1))
+    new = BatchSimulator(body=P, batch_size=2, horizon=6.0).run(x0, kicks).metrics
+    old = BatchSimulator(body=P, controller=COM_X_TABLE, batch_size=2, horizon=6.0).run(x0, kicks).metrics
+    assert new["stabilized"].all(), new
+    assert (new["case2_longest"] < 1.0).all()
     assert list(old["fall_reason"]) == ["ankle_dorsiflexion", "hip_flexion"], old
 
 

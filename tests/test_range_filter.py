@@ -105,30 +105,31 @@ def test_filter_gives_the_same_torques_in_any_batch():
         np.testing.assert_array_equal(run(x[i : i + 1], tau[i : i + 1]), whole[2 * i : 2 * i + 2])
 
 
-def test_filter_is_off_by_default_and_wired_when_enabled():
+def test_filter_is_on_by_default_and_can_be_turned_off():
     names = {s.get_name() for s in build_switched_controller(body=P).GetSystems()}
-    assert "range_filter" not in names
-    on = ControllerParams(range_filter=RangeFilterParams(enabled=True))
-    names = {s.get_name() for s in build_switched_controller(body=P, params=on).GetSystems()}
     assert "range_filter" in names
+    off = ControllerParams(range_filter=RangeFilterParams(enabled=False))
+    names = {s.get_name() for s in build_switched_controller(body=P, params=off).GetSystems()}
+    assert "range_filter" not in names
 
 
 def test_filter_keeps_the_ankle_in_range_where_the_controller_alone_leaves_it():
-    """A 4.8 cm lean back: the defaults pass the dorsiflexion range at 0.22 s; filtered, the ankle holds."""
+    """A 4.8 cm lean back: unfiltered, the ankle passes its dorsiflexion range within 0.3 s;
+    filtered (the default), it holds that range's edge and the lean is recovered."""
     x0 = rigid_lean(-0.048, P)[None]
     kicks = np.zeros((1, 3, 4))
     ankle_max = RANGES.ankle_dorsiflexion_max
 
-    def run(params):
-        sim = BatchSimulator(body=P, controller=params, batch_size=1, horizon=0.5)
+    def run(params, horizon):
+        sim = BatchSimulator(body=P, controller=params, batch_size=1, horizon=horizon)
         r = sim.run(x0, kicks, record=[0])
         tr = r.trajectories[0]
         return r.metrics.iloc[0], float((tr.theta - tr.alpha).max())
 
-    plain, _ = run(ControllerParams())
+    plain, _ = run(ControllerParams(range_filter=RangeFilterParams(enabled=False)), 0.5)
     assert plain.fall_reason == "ankle_dorsiflexion" and plain.fall_time < 0.3
-    filtered, peak = run(ControllerParams(range_filter=RangeFilterParams(enabled=True)))
-    assert not filtered.fallen
+    filtered, peak = run(ControllerParams(), 10.0)
+    assert filtered.stabilized, filtered
     assert peak <= ankle_max + 1e-3
 
 
