@@ -226,6 +226,22 @@ def test_supervisor_transition_table():
     np.testing.assert_array_equal(next_case(cases.astype(float), com, beta, s), expected)
 
 
+def test_supervisor_switches_on_the_extrapolated_com():
+    """com_signal = "xcom": a COM inside the band but moving out leaves Case 1, a COM back inside
+    0.5 cm but still moving keeps Case 2, and Case 3 returns to Case 2 on the XCoM; "com_x" ignores it."""
+    s = SupervisorParams()
+    assert s.com_signal == "xcom"
+    cases = np.array([1.0, 2.0, 2.0, 3.0])
+    com = np.array([0.01, 0.002, 0.002, 0.005])
+    xcom = np.array([0.025, 0.01, 0.002, 0.03])
+    beta = np.array([0.0, 0.0, 0.0, 0.12])
+    np.testing.assert_array_equal(next_case(cases, com, beta, s, xcom=xcom), [2, 2, 1, 2])
+    com_x_table = SupervisorParams(com_signal="com_x")
+    np.testing.assert_array_equal(next_case(cases, com, beta, com_x_table, xcom=xcom), [1, 1, 1, 3])
+    # omega0 of the extrapolation: the inverted pendulum of the COM's height above the contact.
+    assert math.sqrt(paper_constants(P).g_over_L) == pytest.approx(3.498, abs=1e-3)
+
+
 def test_supervisor_dwell_times_hold_cases_2_and_3():
     s = SupervisorParams(dwell_case2=0.1, dwell_case3=0.2, com_exit_case2=0.01, beta_exit_case3=0.05)
     big, small = 0.03, 0.005
