@@ -338,7 +338,7 @@ class ControllerParams:
         Freeze the ankle PID's integral while that bound holds theta_des
         (an anti-windup for it). Default False.
     range_filter : RangeFilterParams
-        The joint-range safety filter after the joint torques (on by default).
+        The joint-range safety filter before the actuators (on by default).
     """
 
     control_period: float = 1e-3

@@ -1,7 +1,7 @@
 """A safety filter that keeps the joints inside their anatomical ranges (a control barrier function).
 
 The paper's model has no joint ranges; the fall monitor has (FallCriteria).
-This layer, after the joint torques, changes the commanded [tau1, tau2] as
+This layer, between the torque commands and the actuators, changes [tau1, tau2] as
 little as it must so that no ankle or hip range is crossed. For each range
 written as h(q) = (limit - margin) - s . q >= 0 (the joint rows of
 ``JointRanges.linear_bounds``), it asks the exponential barrier condition of
@@ -147,10 +147,12 @@ def _solve(
 
 
 class RangeFilter(BatchedSystem):
-    """Inputs ``tau`` (commanded [tau1, tau2] N m) and ``state``; output ``tau``, filtered.
+    """Inputs ``tau1``, ``tau2`` (commanded, N m) and ``state``; outputs ``tau1``, ``tau2``, filtered.
 
     See the module docstring. ``lower`` and ``upper`` (2,) [N m] are the hard
     torque bounds (the contact floor and any torque limits; +-inf for none).
+    It acts before the actuators (JointTorques), so a torque-rate limit
+    still bounds what is applied.
     """
 
     def __init__(
@@ -165,13 +167,16 @@ class RangeFilter(BatchedSystem):
         super().__init__(batch_size)
         lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
         scale = np.array([params.tau1_scale, params.tau2_scale])
-        self.declare_input("tau", 2)
+        self.declare_input("tau1", 1)
+        self.declare_input("tau2", 1)
         self.declare_input("state", 6)
 
-        def law(context):
+        def filtered(context):
             x = self.read(context, "state")
-            command = np.clip(self.read(context, "tau"), lo, hi)
+            command = np.clip(interleave(self.read(context, "tau1"), self.read(context, "tau2")), lo, hi)
             g, b = barrier_rows(x, body, ranges, params.rate, params.margin)
-            return interleave(nearest_feasible(command, g, b, lo, hi, scale))
+            return nearest_feasible(command, g, b, lo, hi, scale)
 
-        self.declare_direct_output("tau", 2, law, ("tau", "state"))
+        inputs = ("tau1", "tau2", "state")
+        self.declare_direct_output("tau1", 1, lambda c: filtered(c)[:, :1], inputs)
+        self.declare_direct_output("tau2", 1, lambda c: filtered(c)[:, 1:], inputs)

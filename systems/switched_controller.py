@@ -7,7 +7,7 @@
                                    +-> case3_lqr -> tau2 (Case 3)
                                    |            \\-> contact_to_theta_3 -> theta_des (Case 3)
     state -> supervisor -> case -> selector -> tau2, theta_des -> [ankle_range] -> ankle_pid -> tau1
-                                                    tau1, tau2 -> joint_torques -> [range_filter] -> tau
+                                                    tau1, tau2 -> [range_filter] -> joint_torques -> tau
 
 The state is sampled once, by a ZeroOrderHold at the control period; every
 layer is a direct function of that sample, with discrete state only where
@@ -135,22 +135,22 @@ def build_switched_controller(
         if hold:
             c(bound.GetOutputPort("limited"), pid.GetInputPort("hold"))
     c(theta_des, pid.GetInputPort("theta_des"))
-    c(pid.GetOutputPort("tau1"), torques.GetInputPort("tau1"))
-    c(selector.GetOutputPort("tau2"), torques.GetInputPort("tau2"))
-
-    tau = torques.GetOutputPort("tau")
+    tau1, tau2 = pid.GetOutputPort("tau1"), selector.GetOutputPort("tau2")
     if params.range_filter.enabled:
         lower, upper = torque_bounds(params)
         safe = add(
             "range_filter", RangeFilter(body, params.joint_ranges, params.range_filter, lower, upper, n)
         )
-        c(tau, safe.GetInputPort("tau"))
+        c(tau1, safe.GetInputPort("tau1"))
+        c(tau2, safe.GetInputPort("tau2"))
         c(sample.get_output_port(), safe.GetInputPort("state"))
-        tau = safe.GetOutputPort("tau")
+        tau1, tau2 = safe.GetOutputPort("tau1"), safe.GetOutputPort("tau2")
+    c(tau1, torques.GetInputPort("tau1"))
+    c(tau2, torques.GetInputPort("tau2"))
 
     b.ExportInput(sample.get_input_port(), "state")
     b.ConnectInput("state", supervisor.GetInputPort("state"))
-    b.ExportOutput(tau, "tau")
+    b.ExportOutput(torques.GetOutputPort("tau"), "tau")
     b.ExportOutput(supervisor.GetOutputPort("case"), "case")
     b.ExportOutput(theta_des, "theta_des")
     diagram = b.Build()

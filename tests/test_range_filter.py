@@ -95,14 +95,15 @@ def test_filter_gives_the_same_torques_in_any_batch():
     def run(xs, ts):
         f = RangeFilter(P, RANGES, params, np.array([5.0, -np.inf]), np.full(2, np.inf), len(xs))
         ctx = f.CreateDefaultContext()
-        f.GetInputPort("tau").FixValue(ctx, ts.reshape(-1))
+        f.GetInputPort("tau1").FixValue(ctx, ts[:, 0])
+        f.GetInputPort("tau2").FixValue(ctx, ts[:, 1])
         f.GetInputPort("state").FixValue(ctx, xs.reshape(-1))
-        return f.GetOutputPort("tau").Eval(ctx)
+        return np.column_stack([f.GetOutputPort(k).Eval(ctx) for k in ("tau1", "tau2")])
 
     whole = run(x, tau)
-    assert not np.array_equal(whole, tau.reshape(-1))  # some instances are filtered
+    assert not np.array_equal(whole, tau)  # some instances are filtered
     for i in range(9):
-        np.testing.assert_array_equal(run(x[i : i + 1], tau[i : i + 1]), whole[2 * i : 2 * i + 2])
+        np.testing.assert_array_equal(run(x[i : i + 1], tau[i : i + 1]), whole[i : i + 1])
 
 
 def test_filter_is_on_by_default_and_can_be_turned_off():
