@@ -46,9 +46,10 @@ def next_case(
     new[in1 & (b > s.beta_enter_case3)] = 3
     new[in1 & (out > s.com_enter_case2)] = 2  # falling beats a bent torso
     back = in2 & (c < s.com_exit_case2) & (dwell >= s.dwell_case2 - 1e-9)
-    # Back to Case 1 only with the signal that enters Case 2 inside the band too (else 1 <-> 2 chatter).
+    # Leave Case 2 only where the signal that brings it back is quiet too (else 1 <-> 2 or 2 <-> 3
+    # chatter, sample by sample): inside the exit band for Case 1, inside the return band for Case 3.
     new[back & (b < s.beta_exit_case3) & (out < s.com_exit_case2)] = 1
-    new[back & (b >= s.beta_exit_case3)] = 3
+    new[back & (b >= s.beta_exit_case3) & (out <= s.com_return_threshold)] = 3
     new[in3 & (b < s.beta_exit_case3)] = 1
     new[in3 & (out > s.com_return_threshold) & (dwell >= s.dwell_case3 - 1e-9)] = 2
     return new
