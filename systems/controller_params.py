@@ -205,8 +205,8 @@ class SupervisorParams:
         1     2   |COM| > com_enter_case2
         1     3   |beta_tilde| > beta_enter_case3
         2     1   |COM| < com_exit_case2, |COM_x| < com_exit_case2 and |beta_tilde| < beta_exit_case3
-        2     3   |COM_x| < com_exit_case2 and |COM| <= com_return_case2 (torso still off)
-        3     2   |COM| > com_return_case2 (None: com_enter_case2)
+        2     3   |COM_x| < com_exit_case2 (torso still off)
+        3     2   |COM| > com_return_case2 (None: com_enter_case2) and |COM_x| >= com_exit_case2
         3     1   |beta_tilde| < beta_exit_case3
 
     where "COM" in the rows 1 -> 2, 2 -> 1 and 3 -> 2 is com_signal: COM_x itself, or

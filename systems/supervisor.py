@@ -46,12 +46,12 @@ def next_case(
     new[in1 & (b > s.beta_enter_case3)] = 3
     new[in1 & (out > s.com_enter_case2)] = 2  # falling beats a bent torso
     back = in2 & (c < s.com_exit_case2) & (dwell >= s.dwell_case2 - 1e-9)
-    # Leave Case 2 only where the signal that brings it back is quiet too (else 1 <-> 2 or 2 <-> 3
-    # chatter, sample by sample): inside the exit band for Case 1, inside the return band for Case 3.
+    # Each return asks what the hand-over that undoes it does not (else 1 <-> 2 or 2 <-> 3 chatter,
+    # sample by sample): 2 -> 1 the signal inside the exit band too, 3 -> 2 COM_x outside it.
     new[back & (b < s.beta_exit_case3) & (out < s.com_exit_case2)] = 1
-    new[back & (b >= s.beta_exit_case3) & (out <= s.com_return_threshold)] = 3
+    new[back & (b >= s.beta_exit_case3)] = 3
     new[in3 & (b < s.beta_exit_case3)] = 1
-    new[in3 & (out > s.com_return_threshold) & (dwell >= s.dwell_case3 - 1e-9)] = 2
+    new[in3 & (out > s.com_return_threshold) & (c >= s.com_exit_case2) & (dwell >= s.dwell_case3 - 1e-9)] = 2
     return new
 
 

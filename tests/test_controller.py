@@ -238,6 +238,13 @@ def test_supervisor_switches_on_the_extrapolated_com():
     np.testing.assert_array_equal(next_case(cases, com, beta, s, xcom=xcom), [2, 2, 1, 2])
     com_x_table = SupervisorParams(com_signal="com_x")
     np.testing.assert_array_equal(next_case(cases, com, beta, com_x_table, xcom=xcom), [1, 1, 1, 3])
+    # Case 3 returns to Case 2 only with COM_x outside the band in which Case 2 hands over to
+    # Case 3, else the two would alternate sample by sample.
+    three = np.array([3.0, 3.0])
+    bent = np.array([0.12, 0.12])
+    np.testing.assert_array_equal(
+        next_case(three, np.array([0.002, 0.006]), bent, s, xcom=np.full(2, 0.03)), [3, 2]
+    )
     # omega0 of the extrapolation: the inverted pendulum of the COM's height above the contact.
     assert math.sqrt(paper_constants(P).g_over_L) == pytest.approx(3.498, abs=1e-3)
 

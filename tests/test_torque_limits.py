@@ -40,42 +40,23 @@ def test_saturated_controller_never_commands_beyond_its_limits():
     assert np.isclose(tau, HUMAN.lower).any() or np.isclose(tau, HUMAN.upper).any()
 
 
-RATE_LIMITS = TorqueLimits(
-    tau1_max=260.0,
-    tau2_max=300.0,
-    tau1_min=-80.0,
-    tau2_min=-240.0,
-    tau1_rate_max=800.0,
-    tau2_rate_max=900.0,
-)
-
-
-def _rate_steps(until: float) -> tuple[np.ndarray, np.ndarray]:
-    traj = run_with(RATE_LIMITS, rigid_lean(0.02, P), HARD_KICK)
-    traj = traj[traj.t < until]
-    tau = traj[["tau1", "tau2"]].to_numpy()
-    return tau, np.abs(np.diff(np.vstack([EQ_TAU, tau]), axis=0))
-
-
 def test_rate_limit_bounds_every_step_from_the_held_equilibrium_torque():
+    limits = TorqueLimits(
+        tau1_max=260.0,
+        tau2_max=300.0,
+        tau1_min=-80.0,
+        tau2_min=-240.0,
+        tau1_rate_max=800.0,
+        tau2_rate_max=900.0,
+    )
     h = ControllerParams().control_period
-    tau, steps = _rate_steps(until=0.9)
-    assert np.all(steps <= RATE_LIMITS.rate_max * h + 1e-9), steps.max(axis=0)
-    assert RATE_LIMITS.admits(tau).all()
+    traj = run_with(limits, rigid_lean(0.02, P), HARD_KICK)
+    tau = traj[["tau1", "tau2"]].to_numpy()
+    steps = np.abs(np.diff(np.vstack([EQ_TAU, tau]), axis=0))
+    assert np.all(steps <= limits.rate_max * h + 1e-9), steps.max(axis=0)
+    assert limits.admits(tau).all()
     # The limit binds (the kick asks for faster changes), so the test could fail.
-    assert np.isclose(steps, RATE_LIMITS.rate_max * h).any()
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="known, not yet understood: from t = 1.0 s of this scenario, with tau2 saturating in Case 2, "
-    "recorded steps reach 2-3 times the rate bound (the defaults before the extrapolated-COM supervisor "
-    "fell at 0.34 s, before this phase)",
-)
-def test_rate_limit_bounds_every_step_over_the_whole_run():
-    h = ControllerParams().control_period
-    _, steps = _rate_steps(until=np.inf)
-    assert np.all(steps <= RATE_LIMITS.rate_max * h + 1e-9), steps.max(axis=0)
+    assert np.isclose(steps, limits.rate_max * h).any()
 
 
 def test_rate_limited_torques_follow_a_constant_command_in_steps():
