@@ -22,6 +22,7 @@ from logbalance.plants.human_limits import TorqueLimits
 from logbalance.systems.batched import BatchedSystem, interleave
 from logbalance.systems.body_features import F
 from logbalance.systems.controller_params import AnklePIDParams
+from logbalance.systems.joint_torques import torque_bounds
 
 
 class AnklePID(BatchedSystem):
@@ -42,9 +43,8 @@ class AnklePID(BatchedSystem):
     ):
         super().__init__(batch_size)
         self.params = params
-        lo, hi = (-np.inf, np.inf) if limits is None else (limits.lower[0], limits.upper[0])
-        if params.contact_floor is not None:
-            lo = max(lo, params.contact_floor)
+        lower, upper = torque_bounds(limits, params.contact_floor)
+        lo, hi = lower[0], upper[0]
         self.declare_input("theta_des", 1)
         self.declare_input("features", len(F))
         if hold_input:

@@ -21,6 +21,18 @@ from logbalance.plants.human_limits import TorqueLimits
 from logbalance.systems.batched import BatchedSystem, interleave
 
 
+def torque_bounds(
+    limits: TorqueLimits | None, contact_floor: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) [N m] on [tau1, tau2]: the torque limits (+-inf without), the ankle's lower
+    bound raised to ``contact_floor`` when one is given (the ankle PID's and the range filter's)."""
+    lower = np.full(2, -np.inf) if limits is None else np.array(limits.lower, dtype=float)
+    upper = np.full(2, np.inf) if limits is None else np.array(limits.upper, dtype=float)
+    if contact_floor is not None:
+        lower[0] = max(lower[0], contact_floor)
+    return lower, upper
+
+
 class JointTorques(BatchedSystem):
     """Inputs ``tau1``, ``tau2`` [N m]; output ``tau`` = [tau1, tau2] per instance, within the limits.
 
@@ -45,7 +57,7 @@ class JointTorques(BatchedSystem):
         tau_eq: np.ndarray | None = None,
     ):
         super().__init__(batch_size)
-        lo, hi = (np.full(2, -np.inf), np.full(2, np.inf)) if limits is None else (limits.lower, limits.upper)
+        lo, hi = torque_bounds(limits)
         rate = np.full(2, np.inf) if limits is None else limits.rate_max
         self.declare_input("tau1", 1)
         self.declare_input("tau2", 1)

@@ -48,19 +48,9 @@ from logbalance.systems.case_selector import CaseSelector
 from logbalance.systems.controller_params import ControllerParams
 from logbalance.systems.design_models import LqrGains, lqr_gains
 from logbalance.systems.foot_angle import ComToFootAngle, ContactToFootAngle, FootAngleLimits
-from logbalance.systems.joint_torques import JointTorques
+from logbalance.systems.joint_torques import JointTorques, torque_bounds
 from logbalance.systems.range_filter import RangeFilter
 from logbalance.systems.supervisor import CaseSupervisor
-
-
-def torque_bounds(params: ControllerParams) -> tuple[np.ndarray, np.ndarray]:
-    """(lower, upper) [N m] on [tau1, tau2]: the torque limits, and the ankle's contact floor."""
-    lim = params.torque_limits
-    lower = np.full(2, -np.inf) if lim is None else np.array(lim.lower, dtype=float)
-    upper = np.full(2, np.inf) if lim is None else np.array(lim.upper, dtype=float)
-    if params.ankle.contact_floor is not None:
-        lower[0] = max(lower[0], params.ankle.contact_floor)
-    return lower, upper
 
 
 def build_switched_controller(
@@ -137,7 +127,7 @@ def build_switched_controller(
     c(theta_des, pid.GetInputPort("theta_des"))
     tau1, tau2 = pid.GetOutputPort("tau1"), selector.GetOutputPort("tau2")
     if params.range_filter.enabled:
-        lower, upper = torque_bounds(params)
+        lower, upper = torque_bounds(params.torque_limits, params.ankle.contact_floor)
         safe = add(
             "range_filter", RangeFilter(body, params.joint_ranges, params.range_filter, lower, upper, n)
         )
