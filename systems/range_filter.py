@@ -45,7 +45,7 @@ from logbalance.systems.controller_params import RangeFilterParams
 JOINT_ROWS = slice(2, 6)
 #: Stand-in for an absent torque bound [N m]: far outside any torque the controller commands.
 UNBOUNDED = 1e9
-#: Slack [N m] within which a candidate counts as meeting a row.
+#: Slack within which a candidate counts as meeting a row, in the program's scaled units (N m / scale).
 FEASIBILITY_TOL = 1e-7
 
 
@@ -61,8 +61,12 @@ def barrier_rows(
     m = dynamics.mass_matrix(q, body)
     drift = dynamics.solve_symmetric3(m, -dynamics.bias(q, v, body))  # q'' at tau = 0 [rad/s^2]
     n = x.shape[0]
-    per_tau1 = dynamics.solve_symmetric3(m, np.tile([-1.0, 1.0, 0.0], (n, 1)))  # M^-1 B[:, 0]
-    per_tau2 = dynamics.solve_symmetric3(m, np.tile([0.0, -1.0, 1.0], (n, 1)))  # M^-1 B[:, 1]
+    no_force = np.zeros((n, 2))
+
+    def per_unit(k: int) -> np.ndarray:  # M^-1 B e_k, B from Eq. (1) itself
+        return dynamics.solve_symmetric3(m, dynamics.generalized_force(q, np.eye(2)[[k] * n], no_force, body))
+
+    per_tau1, per_tau2 = per_unit(0), per_unit(1)
     a, ub = ranges.linear_bounds()
     s, limit = a[JOINT_ROWS], ub[JOINT_ROWS] - margin
 
