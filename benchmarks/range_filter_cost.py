@@ -2,7 +2,7 @@
 
 Prints the per-run wall time of BatchSimulator on the same scenarios (the
 paper's kick protocol squeezed into ``--horizon`` seconds, batch ``--batch``),
-with the controller's defaults and with ``range_filter.enabled``, alternating
+with the range filter off and with the controller's defaults (filter on), alternating
 the two ``--repeats`` times, and the ratio of their medians. There is no
 target: the filter is an option, and this says what it costs.
 
@@ -15,10 +15,8 @@ import argparse
 import time
 
 import numpy as np
+from study_throughput import scenarios  # the same scenarios as the throughput benchmark (this folder)
 
-from logbalance.plants.body_params import BodyParams
-from logbalance.plants.dynamics import equilibrium
-from logbalance.studies.scenarios import KickProtocol, kick_schedule
 from logbalance.systems.controller_params import ControllerParams, RangeFilterParams
 from logbalance.systems.simulation import BatchSimulator
 
@@ -30,13 +28,10 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="alternating repeats of each (default 3)")
     args = parser.parse_args()
 
-    window = round(min(8.0, 0.8 * args.horizon), 1)
-    protocol = KickProtocol(count=3, window=window, duration=0.1, mean=50.0, std=80.0)
-    kicks = np.array([kick_schedule(protocol, 867, i) for i in range(args.batch)])
-    x0 = np.tile(equilibrium(BodyParams()).state, (args.batch, 1))
+    x0, kicks = scenarios(args.batch, args.horizon)
     variants = {
-        "defaults": ControllerParams(),
-        "range_filter": ControllerParams(range_filter=RangeFilterParams(enabled=True)),
+        "filter off": ControllerParams(range_filter=RangeFilterParams(enabled=False)),
+        "defaults": ControllerParams(),  # the filter on
     }
     sims = {
         name: BatchSimulator(controller=c, batch_size=args.batch, horizon=args.horizon)
@@ -51,8 +46,8 @@ def main() -> None:
     print(f"per-run cost, {args.horizon:g} s per run, batch {args.batch}, median of {args.repeats}:")
     for name, t in times.items():
         print(f"  {name:13s} {1e3 * float(np.median(t)):8.2f} ms per run")
-    ratio = float(np.median(times["range_filter"]) / np.median(times["defaults"]))
-    print(f"  range_filter / defaults: {ratio:.2f}x")
+    ratio = float(np.median(times["defaults"]) / np.median(times["filter off"]))
+    print(f"  defaults (filter on) / filter off: {ratio:.2f}x")
 
 
 if __name__ == "__main__":
