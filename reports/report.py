@@ -447,6 +447,21 @@ def _case2_row(kicked: pd.DataFrame) -> _Row:
     return value, "", note
 
 
+def _case_order_row(kicked: pd.DataFrame) -> _Row:
+    if not len(kicked) or not set(st.OUT_OF_ORDER_SWITCHES) <= set(kicked.columns):
+        return None
+    order = st.in_paper_case_order(kicked)
+    ok = st.success_mask(kicked)
+    left = kicked["switches"].astype(float) > 0
+    counts = ", ".join(f"{c[-2]} -> {c[-1]} {int(kicked[c].sum())}" for c in st.OUT_OF_ORDER_SWITCHES)
+    value = f"{int((order & left).sum())}/{int(left.sum())} runs that left Case 1"
+    note = (
+        f"stabilized runs: {int((order & ok & left).sum())}/{int((ok & left).sum())}; "
+        f"median {kicked['switches'].median():.0f} switches a run; out-of-order switches: {counts}"
+    )
+    return value, "", note
+
+
 def _reentry_row(kicked: pd.DataFrame) -> _Row:
     if not len(kicked) or REENTRY not in kicked:
         return None
@@ -508,6 +523,11 @@ def _headline(
         )
     rows += [
         ("Case 2 after a kick", "< 1 s every time", _case2_row(parts.kicked)),
+        (
+            "case order: only 1 -> 2 -> 3 -> 1, once per kick",
+            "1 -> 2 -> 3 -> 1",
+            _case_order_row(parts.kicked),
+        ),
         ("back in Case 1 after the last kick (stabilized runs)", "after 2-3 s", _reentry_row(parts.kicked)),
         ("foot angle tracking, RMS of theta - theta_des", '"quite well"', _tracking_row(parts.main)),
     ]

@@ -597,6 +597,27 @@ def kick_force_columns(df: pd.DataFrame) -> list[str]:
     return [c for _, c in sorted(found)]
 
 
+#: The paper's order of the cases after a kick: switches only along 1 -> 2 -> 3 -> 1.
+IN_ORDER_SWITCHES = ("switches_12", "switches_23", "switches_31")
+OUT_OF_ORDER_SWITCHES = ("switches_13", "switches_21", "switches_32")
+
+
+def in_paper_case_order(df: pd.DataFrame) -> pd.Series:
+    """Per row of df: the run switched only 1 -> 2 -> 3 -> 1, entering Case 2 at most once per kick.
+
+    False where a transition count is missing (a failed simulation). A run
+    that never left Case 1 is in order.
+    """
+    columns = (*IN_ORDER_SWITCHES, *OUT_OF_ORDER_SWITCHES)
+    if not set(columns) <= set(df.columns):
+        raise KeyError(f"the results table lacks the transition counts {columns}")
+    counts = df[list(columns)].astype(float)
+    kicks = df[kick_force_columns(df)].notna().sum(axis=1) if kick_force_columns(df) else 0
+    ok = counts.notna().all(axis=1)
+    order = (counts[list(OUT_OF_ORDER_SWITCHES)].sum(axis=1) == 0) & (counts["switches_12"] <= kicks)
+    return ok & order
+
+
 def peak_kick(df: pd.DataFrame) -> pd.DataFrame:
     """Per row of df, the largest kick: magnitude = max_k |kick<k>_F_x| [N], time = its kick<k>_t [s].
 

@@ -204,17 +204,28 @@ class SupervisorParams:
         from  to  when
         1     2   |COM| > com_enter_case2
         1     3   |beta_tilde| > beta_enter_case3
-        2     1   |COM| < com_exit_case2, |COM_x| < com_exit_case2 and |beta_tilde| < beta_exit_case3
-        2     3   |COM_x| < com_exit_case2 (torso still off)
+        2     1   COM back and torso back, and |COM| < com_exit_case2
+        2     3   COM back, torso not back
         3     2   |COM| > com_return_case2 (None: com_enter_case2) and |COM_x| >= com_exit_case2
-        3     1   |beta_tilde| < beta_exit_case3
+        3     1   torso back and |COM| < com_exit_case3
 
-    where "COM" in the rows 1 -> 2, 2 -> 1 and 3 -> 2 is com_signal: COM_x itself, or
-    (the default) the extrapolated centre of mass XCoM = COM_x + COM_x_dot / omega0
-    (Hof, Gazendam & Sinke 2005, "The condition for dynamic stability",
-    J. Biomech. 38:1-8), omega0 = sqrt(g / L) with L the COM's height above
-    the contact at the equilibrium, so that a COM moving fast towards the
-    band's edge counts as outside it. Both exits from Case 2 test COM_x as well.
+    COM back: |COM_x| < com_exit_case2 and either |COM| < com_handover_case3
+    (the band Case 3's capture filter holds, CaptureFilterParams.band) or
+    |beta_tilde| >= beta_handover_case3 (a torso so bent that Case 2, which
+    folds it further while it waits, must hand over at once). Torso
+    back: |beta_tilde| < beta_exit_case3 and |beta_tilde_dot| <
+    beta_rate_exit_case3, near its equilibrium angle and nearly at rest
+    there, so that the next case does not have to brake it (braking the
+    torso throws the COM the other way). A threshold set to None is not
+    tested; with all three None and com_signal "com_x" this is the paper's
+    table on COM_x and beta_tilde alone.
+
+    "COM" is com_signal: COM_x itself, or (the default) the extrapolated
+    centre of mass XCoM = COM_x + COM_x_dot / omega0 (Hof, Gazendam & Sinke
+    2005, "The condition for dynamic stability", J. Biomech. 38:1-8),
+    omega0 = sqrt(g / L) with L the COM's height above the contact at the
+    equilibrium, so that a COM moving fast towards the band's edge counts as
+    outside it.
 
     with two minimum dwell times (a hysteresis in time against the 2 <-> 3
     chatter): Case 2 is left only after dwell_case2 in it, and Case 3 for
@@ -230,8 +241,24 @@ class SupervisorParams:
         None (default) is com_enter_case2, the threshold of Case 1.
     dwell_case2, dwell_case3 : float  [s], >= 0
     com_signal : str
-        What the rows 1 -> 2, 2 -> 1 and 3 -> 2 test (COM_SIGNALS): "com_x", or
-        "xcom" (the default), the extrapolated centre of mass.
+        What "COM" is (COM_SIGNALS): "com_x", or "xcom" (the default), the
+        extrapolated centre of mass.
+    com_handover_case3 : float or None
+        [m], >= com_exit_case2: |COM| below which Case 2 may hand over
+        (with the capture filter, its band, 0.015).
+    beta_handover_case3 : float or None
+        [rad], > 0: |beta_tilde| from which Case 2 hands over whatever the
+        XCoM (None: never; with the capture filter, 0.5).
+    com_exit_case3 : float or None
+        [m], > 0: |COM| below which Case 3 may hand over to Case 1 (0.01 with
+        the capture filter).
+    beta_rate_exit_case3 : float or None
+        [rad/s], > 0: |beta_tilde_dot| below which the torso counts as back
+        (0.2 with the capture filter).
+
+    The four are None by default (the table of the default controller); the
+    values above are studies/kicks_case_order.toml's, which passes the cases
+    in the paper's order (docs/controller.md).
     """
 
     com_enter_case2: float = 0.02
@@ -242,6 +269,10 @@ class SupervisorParams:
     dwell_case2: float = 0.0
     dwell_case3: float = 0.0
     com_signal: str = "xcom"
+    com_handover_case3: float | None = None
+    beta_handover_case3: float | None = None
+    com_exit_case3: float | None = None
+    beta_rate_exit_case3: float | None = None
 
     @property
     def com_return_threshold(self) -> float:
@@ -252,6 +283,14 @@ class SupervisorParams:
         check_fields(self, "com_enter_case2", "com_exit_case2", "beta_enter_case3", "beta_exit_case3")
         check_fields(self, "dwell_case2", "dwell_case3", bound="nonnegative")
         check_choice(self, "com_signal", COM_SIGNALS)
+        check_fields(
+            self,
+            "com_handover_case3",
+            "beta_handover_case3",
+            "com_exit_case3",
+            "beta_rate_exit_case3",
+            optional=True,
+        )
         if self.com_return_case2 is not None:
             check_fields(self, "com_return_case2")
             if self.com_return_case2 <= self.com_exit_case2:
@@ -268,6 +307,11 @@ class SupervisorParams:
             raise ValueError(
                 f"SupervisorParams.beta_exit_case3 = {self.beta_exit_case3}: must be below "
                 f"beta_enter_case3 = {self.beta_enter_case3} (hysteresis)"
+            )
+        if self.com_handover_case3 is not None and self.com_handover_case3 < self.com_exit_case2:
+            raise ValueError(
+                f"SupervisorParams.com_handover_case3 = {self.com_handover_case3}: must be at least "
+                f"com_exit_case2 = {self.com_exit_case2}"
             )
 
 
@@ -305,6 +349,40 @@ class RangeFilterParams:
 
 
 @dataclass(frozen=True)
+class CaptureFilterParams:
+    """Case 3's capture filter on the hip torque (systems/capture_filter.py).
+
+    Attributes
+    ----------
+    enabled : bool
+        In Case 3, change tau2 as little as it must to keep the extrapolated
+        COM inside +-band. Default False (the paper's Case 3 alone, whose
+        braking of the torso can throw the COM back out, to Case 2): with it
+        the kicks pass the cases in the paper's order, but the forward edge
+        of the IC sweep falls short (docs/controller.md).
+    band : float
+        [m], > 0: the XCoM band Case 3 holds; inside the supervisor's
+        3 -> 2 threshold, so that Case 3 is left for Case 2 only where the
+        filter cannot hold it.
+    rate : float
+        The barrier's rate lam [1/s], > 0: d/dt h + lam h >= 0 for each edge's
+        margin h [m]. Larger lets the XCoM approach the edge faster.
+    max_beta_tilde : float or None
+        [rad], > 0: the filter acts only while |beta_tilde| is below this (a
+        torso bent further is restored first). None (default): always in Case 3.
+    """
+
+    enabled: bool = False
+    band: float = 0.015
+    rate: float = 5.0
+    max_beta_tilde: float | None = None
+
+    def __post_init__(self) -> None:
+        check_fields(self, "band", "rate")
+        check_fields(self, "max_beta_tilde", optional=True)
+
+
+@dataclass(frozen=True)
 class ControllerParams:
     """The switched multi-layer torque controller.
 
@@ -339,6 +417,8 @@ class ControllerParams:
         (an anti-windup for it). Default False.
     range_filter : RangeFilterParams
         The joint-range safety filter before the actuators (on by default).
+    capture : CaptureFilterParams
+        Case 3's capture filter on the hip torque.
     """
 
     control_period: float = 1e-3
@@ -355,6 +435,7 @@ class ControllerParams:
     ankle_range_margin: float | None = 0.0
     ankle_hold_when_limited: bool = False
     range_filter: RangeFilterParams = field(default_factory=RangeFilterParams)
+    capture: CaptureFilterParams = field(default_factory=CaptureFilterParams)
 
     def __post_init__(self) -> None:
         check_fields(self, "control_period")
@@ -374,7 +455,7 @@ class ControllerParams:
                 f"ControllerParams.theta_des_limit = {self.theta_des_limit!r}: must lie in (0, pi/2)"
             )
         for f in fields(self):
-            if f.name in ("case1", "case2", "case3", "ankle", "supervisor", "range_filter"):
+            if f.name in ("case1", "case2", "case3", "ankle", "supervisor", "range_filter", "capture"):
                 expected = {
                     "case1": Case1Params,
                     "case2": Case2Params,
@@ -382,6 +463,7 @@ class ControllerParams:
                     "ankle": AnklePIDParams,
                     "supervisor": SupervisorParams,
                     "range_filter": RangeFilterParams,
+                    "capture": CaptureFilterParams,
                 }[f.name]
                 if not isinstance(getattr(self, f.name), expected):
                     raise TypeError(f"ControllerParams.{f.name} must be a {expected.__name__}")

@@ -42,6 +42,10 @@ FALL_REASONS = (
     "diverged",
 )
 
+#: The supervisor's transitions (from, to), each counted in a metric "switches_<from><to>".
+TRANSITIONS = ((1, 2), (1, 3), (2, 1), (2, 3), (3, 1), (3, 2))
+TRANSITION_COUNTS = tuple(f"switches_{a}{b}" for a, b in TRANSITIONS)
+
 #: Per-instance layout of the monitor's discrete state.
 METRICS = (
     "fallen",
@@ -51,6 +55,7 @@ METRICS = (
     "time_case2",
     "time_case3",
     "switches",
+    *TRANSITION_COUNTS,
     "prev_case",
     "case2_episode",
     "case2_longest",
@@ -218,6 +223,8 @@ class FallMonitor(BatchedSystem):
         prev = m[:, M["prev_case"]]
         switched = k & (case != prev)
         m[switched, M["switches"]] += 1
+        for (a, b), name in zip(TRANSITIONS, TRANSITION_COUNTS, strict=True):
+            m[switched & (prev == a) & (case == b), M[name]] += 1
         entered1 = switched & (case == 1)
         left1 = switched & (prev == 1)
         m[entered1, M["last_entry_case1"]] = t

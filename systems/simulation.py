@@ -23,7 +23,7 @@ from logbalance.plants.human_on_log import COM_NAMES, CONTACT_NAMES, STATE_NAMES
 from logbalance.plants.validation import check_choice
 from logbalance.systems.closed_loop import build_closed_loop
 from logbalance.systems.controller_params import ControllerParams
-from logbalance.systems.fall_monitor import FALL_REASONS, METRICS, FallCriteria, M
+from logbalance.systems.fall_monitor import FALL_REASONS, METRICS, TRANSITION_COUNTS, FallCriteria, M
 from logbalance.systems.muscle_controller_params import MuscleControl
 
 INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
@@ -272,7 +272,8 @@ class BatchSimulator:
         table.loc[table["fallen"], [*window, "settle_time"]] = np.nan
         table["com_x_crossings"] = table["com_x_crossings"].astype(int)
         table["fall_reason"] = [FALL_REASONS[int(c)] for c in table["fall_reason"]]
-        table["switches"] = table["switches"].astype(int)
+        for name in ("switches", *TRANSITION_COUNTS):
+            table[name] = table[name].astype(int)
         table["final_case"] = metrics[:, M["prev_case"]].astype(int)
         samples = np.maximum(metrics[:, M["samples"]], 1)
         table["theta_tracking_rms"] = np.sqrt(

@@ -28,29 +28,42 @@ def next_case(
     s: SupervisorParams,
     dwell: np.ndarray | None = None,
     xcom: np.ndarray | None = None,
+    beta_tilde_dot: np.ndarray | None = None,
 ) -> np.ndarray:
     """One step of the transition table, elementwise over instances.
 
     ``dwell`` is how long [s] each instance has been in its present case
     (None: long enough for any dwell). Case 2 is left only after
     ``s.dwell_case2`` in it, Case 3 for Case 2 only after ``s.dwell_case3``.
-    ``xcom`` is the extrapolated centre of mass [m] that the rows 1 -> 2,
-    2 -> 1 and 3 -> 2 test when ``s.com_signal`` is "xcom" (None: com_x, a
-    body at rest).
+    ``xcom`` is the extrapolated centre of mass [m] that "COM" means in the
+    table when ``s.com_signal`` is "xcom" (None: com_x, a body at rest).
+    ``beta_tilde_dot`` [rad/s] is the torso's rate, for s.beta_rate_exit_case3
+    (None: the torso counts as at rest).
     """
     c, b = np.abs(com_x), np.abs(beta_tilde)
     out = c if s.com_signal == "com_x" or xcom is None else np.abs(xcom)
     dwell = np.full(np.shape(case), np.inf) if dwell is None else np.asarray(dwell)
+    everywhere = np.ones(np.shape(case), bool)
+
+    def below(value: np.ndarray, threshold: float | None) -> np.ndarray:
+        return everywhere if threshold is None else value < threshold
+
+    # The torso is back when near beta0 and, with a rate threshold, nearly at rest there.
+    still = everywhere if beta_tilde_dot is None else below(np.abs(beta_tilde_dot), s.beta_rate_exit_case3)
+    torso_back = (b < s.beta_exit_case3) & still
     new = case.copy()
     in1, in2, in3 = case == 1, case == 2, case == 3
     new[in1 & (b > s.beta_enter_case3)] = 3
     new[in1 & (out > s.com_enter_case2)] = 2  # falling beats a bent torso
-    back = in2 & (c < s.com_exit_case2) & (dwell >= s.dwell_case2 - 1e-9)
+    # Case 2 waits for the XCoM to be inside the band Case 3 holds, unless the torso is bent so far that
+    # waiting (Case 2 folds it further) would carry it to the hip's range.
+    ready = below(out, s.com_handover_case3) | ~below(b, s.beta_handover_case3)
+    back = in2 & (c < s.com_exit_case2) & ready & (dwell >= s.dwell_case2 - 1e-9)
     # Each return asks what the hand-over that undoes it does not (else 1 <-> 2 or 2 <-> 3 chatter,
     # sample by sample): 2 -> 1 the signal inside the exit band too, 3 -> 2 COM_x outside it.
-    new[back & (b < s.beta_exit_case3) & (out < s.com_exit_case2)] = 1
-    new[back & (b >= s.beta_exit_case3)] = 3
-    new[in3 & (b < s.beta_exit_case3)] = 1
+    new[back & torso_back & (out < s.com_exit_case2)] = 1
+    new[back & ~torso_back] = 3
+    new[in3 & torso_back & below(out, s.com_exit_case3)] = 1
     new[in3 & (out > s.com_return_threshold) & (c >= s.com_exit_case2) & (dwell >= s.dwell_case3 - 1e-9)] = 2
     return new
 
@@ -74,7 +87,7 @@ class CaseSupervisor(BatchedSystem):
             xcom = com[:, 0] + com[:, 2] / omega0
             case = context.get_discrete_state(self._case).get_value()
             dwell = context.get_discrete_state(self._dwell).get_value()
-            new = next_case(case, com[:, 0], x[:, 2] - body.beta0, params, dwell, xcom)
+            new = next_case(case, com[:, 0], x[:, 2] - body.beta0, params, dwell, xcom, x[:, 5])
             discrete_state.get_mutable_vector(self._case).SetFromVector(new)
             discrete_state.get_mutable_vector(self._dwell).SetFromVector(
                 np.where(new == case, dwell + period, 0.0)

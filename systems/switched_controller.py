@@ -32,6 +32,8 @@ changes the torques as little as it must to keep every joint in those ranges.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ZeroOrderHold
@@ -41,12 +43,13 @@ from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import check_batch_size
 from logbalance.systems.ankle_pid import AnklePID
 from logbalance.systems.body_features import BodyFeatures
+from logbalance.systems.capture_filter import CaptureFilter
 from logbalance.systems.case1 import Case1Planner, HipPD
 from logbalance.systems.case2 import Case2Planner
 from logbalance.systems.case3 import Case3Planner
 from logbalance.systems.case_selector import CaseSelector
 from logbalance.systems.controller_params import ControllerParams
-from logbalance.systems.design_models import LqrGains, lqr_gains
+from logbalance.systems.design_models import LqrGains, lqr_gains, paper_constants
 from logbalance.systems.foot_angle import ComToFootAngle, ContactToFootAngle, FootAngleLimits
 from logbalance.systems.joint_torques import JointTorques, torque_bounds
 from logbalance.systems.range_filter import RangeFilter
@@ -126,6 +129,14 @@ def build_switched_controller(
             c(bound.GetOutputPort("limited"), pid.GetInputPort("hold"))
     c(theta_des, pid.GetInputPort("theta_des"))
     tau1, tau2 = pid.GetOutputPort("tau1"), selector.GetOutputPort("tau2")
+    if params.capture.enabled:
+        omega0 = math.sqrt(paper_constants(body).g_over_L)
+        capture = add("case3_capture", CaptureFilter(body, params.capture, omega0, n))
+        c(tau1, capture.GetInputPort("tau1"))
+        c(tau2, capture.GetInputPort("tau2"))
+        c(sample.get_output_port(), capture.GetInputPort("state"))
+        c(supervisor.GetOutputPort("case"), capture.GetInputPort("case"))
+        tau2 = capture.GetOutputPort("tau2")
     if params.range_filter.enabled:
         lower, upper = torque_bounds(params.torque_limits, params.ankle.contact_floor)
         safe = add(

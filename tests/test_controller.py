@@ -15,6 +15,7 @@ from logbalance.plants.human_limits import JointRanges, joint_range_violation
 from logbalance.plants.initial_conditions import foot_roll, initial_state, rigid_lean
 from logbalance.systems.controller_params import (
     AnklePIDParams,
+    CaptureFilterParams,
     Case1Params,
     Case2Params,
     Case3Params,
@@ -23,6 +24,7 @@ from logbalance.systems.controller_params import (
     SupervisorParams,
 )
 from logbalance.systems.design_models import linearized_constants, lqr_gains, paper_constants
+from logbalance.systems.fall_monitor import TRANSITIONS
 from logbalance.systems.flat_ground_baseline import build_flat_ground_controller
 from logbalance.systems.foot_angle import (
     ankle_range_bounds,
@@ -249,6 +251,36 @@ def test_supervisor_switches_on_the_extrapolated_com():
     assert math.sqrt(paper_constants(P).g_over_L) == pytest.approx(3.498, abs=1e-3)
 
 
+def test_supervisor_hands_over_on_the_torso_rate_and_the_capture_band():
+    """Case 2 hands a torso still moving to Case 3, not Case 1; it hands over only with the XCoM
+    inside the capture band, or with the torso bent beyond beta_handover_case3; Case 3 ends only with
+    the XCoM inside com_exit_case3. None drops a test."""
+    s = CASE_ORDER.supervisor
+    assert (s.com_handover_case3, s.beta_handover_case3) == (0.015, 0.5)
+    assert (s.com_exit_case3, s.beta_rate_exit_case3) == (0.01, 0.2)
+    assert SupervisorParams().com_handover_case3 is None  # off by default
+    cases = np.array([2.0, 2.0, 2.0, 2.0, 2.0, 3.0, 3.0, 3.0])
+    com = np.full(8, 0.002)
+    xcom = np.array([0.002, 0.002, 0.018, 0.012, 0.018, 0.012, 0.008, 0.008])
+    beta = np.array([0.05, 0.05, 0.12, 0.12, 0.6, 0.05, 0.05, 0.05])
+    beta_dot = np.array([0.5, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5])
+    np.testing.assert_array_equal(
+        next_case(cases, com, beta, s, xcom=xcom, beta_tilde_dot=beta_dot), [3, 1, 2, 3, 3, 3, 1, 3]
+    )
+    plain = replace(
+        s, com_handover_case3=None, beta_handover_case3=None, com_exit_case3=None, beta_rate_exit_case3=None
+    )
+    np.testing.assert_array_equal(
+        next_case(cases, com, beta, plain, xcom=xcom, beta_tilde_dot=beta_dot), [1, 1, 3, 3, 3, 1, 1, 1]
+    )
+    no_wait = replace(s, com_handover_case3=None)  # no XCoM test: the bent torso changes nothing
+    np.testing.assert_array_equal(
+        next_case(cases[2:5], com[2:5], beta[2:5], no_wait, xcom=xcom[2:5]), [3, 3, 3]
+    )
+    with pytest.raises(ValueError, match="com_handover_case3"):
+        SupervisorParams(com_handover_case3=0.001)
+
+
 def test_supervisor_dwell_times_hold_cases_2_and_3():
     s = SupervisorParams(dwell_case2=0.1, dwell_case3=0.2, com_exit_case2=0.01, beta_exit_case3=0.05)
     big, small = 0.03, 0.005
@@ -396,18 +428,36 @@ def _visited(case: np.ndarray) -> list[int]:
 #: The supervisor and Case 3 before the extrapolated-COM rule (the paper's table on COM_x).
 COM_X_TABLE = ControllerParams(
     case3=Case3Params(q_beta_dot=75.0),
-    supervisor=SupervisorParams(com_signal="com_x", com_exit_case2=0.01, beta_exit_case3=0.05),
+    supervisor=SupervisorParams(
+        com_signal="com_x",
+        com_exit_case2=0.01,
+        beta_exit_case3=0.05,
+        com_handover_case3=None,
+        beta_handover_case3=None,
+        com_exit_case3=None,
+        beta_rate_exit_case3=None,
+    ),
     range_filter=RangeFilterParams(enabled=False),
+    capture=CaptureFilterParams(enabled=False),
+)
+
+#: The defaults with Case 3's capture filter and its hand-over tests (studies/kicks_case_order.toml).
+CASE_ORDER = ControllerParams(
+    capture=CaptureFilterParams(enabled=True, band=0.015, rate=5.0),
+    supervisor=SupervisorParams(
+        com_handover_case3=0.015, beta_handover_case3=0.5, com_exit_case3=0.01, beta_rate_exit_case3=0.2
+    ),
 )
 
 
 @pytest.mark.parametrize("force", [100.0, -80.0])
 def test_one_kick_passes_through_the_cases_in_order(force):
     """The paper's order after a kick: 1 -> 2 first, Case 3 on the way, back in Case 1 for good;
-    every Case 2 episode under 1 s. On COM_x (the paper's table) exactly 1 -> 2 -> 3 -> 1; the
-    default extrapolated-COM rule alternates 2 <-> 3 (and may re-enter 2 from 1) on the way."""
+    every Case 2 episode under 1 s. Exactly 1 -> 2 -> 3 -> 1 on the paper's COM_x table and with the
+    capture filter (CASE_ORDER); the default extrapolated-COM rule alternates 2 <-> 3 (and may
+    re-enter 2 from 1) on the way."""
     kick = np.array([[[1.0, 1.1, force, 0.0]]])
-    for params, exact in ((ControllerParams(), False), (COM_X_TABLE, True)):
+    for params, exact in ((ControllerParams(), False), (COM_X_TABLE, True), (CASE_ORDER, True)):
         sim = BatchSimulator(body=P, controller=params, batch_size=1, horizon=6.0)
         result = sim.run(equilibrium(P).state[None], kick, record=[0])
         m, traj = result.metrics.iloc[0], result.trajectories[0]
@@ -415,9 +465,11 @@ def test_one_kick_passes_through_the_cases_in_order(force):
         visited = _visited(traj["case"].to_numpy())
         if exact:
             assert visited == [1, 2, 3, 1], visited
+            assert (m["switches_12"], m["switches_23"], m["switches_31"], m["switches"]) == (1, 1, 1, 3)
         else:
             assert visited[:2] == [1, 2] and 3 in visited and visited[-1] == 1, visited
-            assert m["switches"] <= 15, visited
+            assert m["switches"] <= 15 and m["switches_32"] > 0, visited
+        assert m["switches"] == sum(m[f"switches_{a}{b}"] for a, b in TRANSITIONS)
         assert 0 < m["case2_longest"] < 1.0
         assert (traj.loc[traj.t < 1.0, "case"] == 1).all()  # nothing happens before the kick
         assert (traj.loc[traj.t > 3.0, "case"] == 1).all()  # and it is over within 2 s
@@ -471,6 +523,21 @@ def test_extrapolated_com_rule_recovers_kicks_the_com_x_table_does_not():
     assert new["stabilized"].all(), new
     assert (new["case2_longest"] < 1.0).all()
     assert list(old["fall_reason"]) == ["ankle_dorsiflexion", "hip_flexion"], old
+
+
+def test_capture_filter_recovers_large_kicks_in_order_where_the_com_x_table_falls():
+    """220 N and 240 N kicks: CASE_ORDER recovers both exactly 1 -> 2 -> 3 -> 1; the paper's COM_x
+    table returns 3 -> 2 and falls from both, the torso past the hip's flexion range."""
+    forces = [220.0, 240.0]
+    kicks = np.array([[[1.0, 1.1, f, 0.0]] for f in forces])
+    x0 = np.tile(equilibrium(P).state, (2, 1))
+    new = BatchSimulator(body=P, controller=CASE_ORDER, batch_size=2, horizon=6.0).run(x0, kicks).metrics
+    old = BatchSimulator(body=P, controller=COM_X_TABLE, batch_size=2, horizon=6.0).run(x0, kicks).metrics
+    assert new["stabilized"].all(), new
+    assert (new["switches"] == 3).all() and (new["switches_31"] == 1).all()
+    assert (new["case2_longest"] < 1.0).all()
+    assert list(old["fall_reason"]) == ["hip_flexion", "hip_flexion"], old
+    assert (old["switches_32"] > 0).all()
 
 
 def test_flat_ground_baseline_fails_where_the_switched_controller_does_not():

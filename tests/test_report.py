@@ -185,6 +185,26 @@ def test_error_rows_are_left_out_of_rates():
     assert (p.successes, p.trials) == (1, 2)
 
 
+def test_paper_case_order_allows_one_cycle_per_kick_and_no_other_switch():
+    nan = float("nan")
+    counts = {  # runs: clean once; clean twice with two kicks; twice with one kick; a 3 -> 2; 2 -> 1; none
+        "switches_12": [1, 2, 2, 2, 1, 0],
+        "switches_23": [1, 2, 2, 2, 0, 0],
+        "switches_31": [1, 2, 2, 1, 0, 0],
+        "switches_13": [0, 0, 0, 0, 0, 0],
+        "switches_21": [0, 0, 0, 0, 1, 0],
+        "switches_32": [0, 0, 0, 1, 0, 0],
+        "kick1_F_x": [100.0, 100.0, 100.0, 100.0, 60.0, 10.0],
+        "kick2_F_x": [nan, -90.0, nan, 100.0, nan, nan],
+    }
+    df = pd.DataFrame(counts)
+    assert list(st.in_paper_case_order(df)) == [True, True, False, False, False, True]
+    df.loc[0, "switches_23"] = nan  # a failed simulation has no counts
+    assert not st.in_paper_case_order(df)[0]
+    with pytest.raises(KeyError, match="transition counts"):
+        st.in_paper_case_order(df.drop(columns="switches_32"))
+
+
 def test_peak_kick_takes_the_largest_magnitude_and_its_time():
     df = pd.DataFrame(
         {
@@ -375,7 +395,7 @@ def test_load_study_reads_a_study_without_manifest(tmp_path):
     files = write_report(tmp_path)
     md = files.markdown.read_text()
     assert "no manifest.json" in md
-    assert md.count("| not in this study |") == 7  # every row of the paper
+    assert md.count("| not in this study |") == 8  # every row of the paper
 
 
 @pytest.mark.parametrize("module", ["statistics", "figures", "report"])

@@ -1,12 +1,13 @@
-"""What the joint-range safety filter costs a batch simulation, measured side by side in one run.
+"""What the torque filters cost a batch simulation, measured side by side in one run.
 
 Prints the per-run wall time of BatchSimulator on the same scenarios (the
-paper's kick protocol squeezed into ``--horizon`` seconds, batch ``--batch``),
-with the range filter off and with the controller's defaults (filter on), alternating
-the two ``--repeats`` times, and the ratio of their medians. There is no
-target: the filter is an option, and this says what it costs.
+paper's kick protocol squeezed into ``--horizon`` seconds, batch ``--batch``)
+with both filters off, with the joint-range filter alone (the controller's
+defaults), with Case 3's capture filter alone and with both, alternating
+them ``--repeats`` times, and the ratio of each median to that with both off.
+There is no target: the filters are options, and this says what they cost.
 
-    python benchmarks/range_filter_cost.py [--horizon 2.0] [--batch 100] [--repeats 3]
+    python benchmarks/filter_cost.py [--horizon 2.0] [--batch 100] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import time
 import numpy as np
 from study_throughput import scenarios  # the same scenarios as the throughput benchmark (this folder)
 
-from logbalance.systems.controller_params import ControllerParams, RangeFilterParams
+from logbalance.systems.controller_params import CaptureFilterParams, ControllerParams, RangeFilterParams
 from logbalance.systems.simulation import BatchSimulator
 
 
@@ -29,9 +30,12 @@ def main() -> None:
     args = parser.parse_args()
 
     x0, kicks = scenarios(args.batch, args.horizon)
+    no_range, capture = RangeFilterParams(enabled=False), CaptureFilterParams(enabled=True)
     variants = {
-        "filter off": ControllerParams(range_filter=RangeFilterParams(enabled=False)),
-        "defaults": ControllerParams(),  # the filter on
+        "both off": ControllerParams(range_filter=no_range),
+        "range (defaults)": ControllerParams(),
+        "capture": ControllerParams(range_filter=no_range, capture=capture),
+        "both": ControllerParams(capture=capture),
     }
     sims = {
         name: BatchSimulator(controller=c, batch_size=args.batch, horizon=args.horizon)
@@ -45,9 +49,10 @@ def main() -> None:
             times[name].append((time.perf_counter() - start) / args.batch)
     print(f"per-run cost, {args.horizon:g} s per run, batch {args.batch}, median of {args.repeats}:")
     for name, t in times.items():
-        print(f"  {name:13s} {1e3 * float(np.median(t)):8.2f} ms per run")
-    ratio = float(np.median(times["defaults"]) / np.median(times["filter off"]))
-    print(f"  defaults (filter on) / filter off: {ratio:.2f}x")
+        print(f"  {name:17s} {1e3 * float(np.median(t)):8.2f} ms per run")
+    for name in ("range (defaults)", "capture", "both"):
+        ratio = float(np.median(times[name]) / np.median(times["both off"]))
+        print(f"  {name} / both off: {ratio:.2f}x")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,114 @@
+"""Case 3's capture filter: the hip torque that keeps the extrapolated COM inside its band.
+
+Case 3 restores the torso, and braking the torso pushes the lower body the
+other way (the C4 tau2 term of its model). Without this layer the extrapolated
+centre of mass XCoM = COM_x + COM_x_dot / omega0 can leave the band that
+sends Case 3 back to Case 2, and the supervisor then alternates 2 <-> 3 in
+20-70 ms episodes: a chattering (Filippov sliding) motion on the band's edge,
+with Case 2's hip torque holding the XCoM and Case 3's restoring the torso in
+turn. This layer makes that motion's equivalent control explicit (Utkin
+1977): in Case 3 it changes tau2 as little as it must for the first-order
+barrier condition of each edge of |XCoM| <= band,
+
+    d/dt (band - XCoM) + lam (band - XCoM) >= 0,
+    d/dt (band + XCoM) + lam (band + XCoM) >= 0,
+
+to hold, so that the XCoM does not cross the band while Case 3 acts (Ames et
+al. 2017, "Control barrier function based quadratic programs for safety
+critical systems"). XCoM has relative degree one in the torques:
+
+    XCoM' = COM_x_dot + COM_x'' / omega0,
+    COM_x'' = (d COM_x / d q) q'' + (velocity terms),
+    q'' = M^-1 (B tau - c - g),
+
+affine in tau2 with tau1 as the ankle PID commands it (the hip force, which
+the controller does not measure, taken as zero). Each condition is then a
+bound on tau2; where the two conflict, tau2 is held nearest the command
+between them (the least summed violation). Outside Case 3 the torque passes
+unchanged, and so it does with the torso bent beyond
+``CaptureFilterParams.max_beta_tilde`` (when set): holding the COM must not
+keep a torso that far off from being restored. The joint-range filter
+(range_filter.py) acts after this layer, so the anatomical ranges keep
+priority over the band.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from logbalance.plants import dynamics
+from logbalance.plants.body_params import BodyParams
+from logbalance.systems.batched import BatchedSystem, interleave
+from logbalance.systems.controller_params import CaptureFilterParams
+
+
+def com_x_accel(q: np.ndarray, v: np.ndarray, qdd: np.ndarray, body: BodyParams) -> np.ndarray:
+    """COM_x'' [m/s^2] for joint accelerations qdd (N, 3)."""
+    masses = (body.m0, body.m1, body.m2)
+    points = dynamics.accelerations(q, v, qdd, body)
+    return sum(m * a[0] for m, a in zip(masses, points, strict=True)) / body.total_mass
+
+
+def xcom_rate_affine(
+    x: np.ndarray, tau1: np.ndarray, body: BodyParams, omega0: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(xcom, d0, d1), each (N,): XCoM [m] and XCoM' = d0 + d1 tau2 [m/s], tau1 (N,) given [N m]."""
+    q, v = x[:, :3], x[:, 3:]
+    n = x.shape[0]
+    m = dynamics.mass_matrix(q, body)
+    no_force = np.zeros((n, 2))
+    at_tau1 = dynamics.solve_symmetric3(
+        m,
+        dynamics.generalized_force(q, interleave(tau1, np.zeros(n)), no_force, body)
+        - dynamics.bias(q, v, body),
+    )
+    per_tau2 = dynamics.solve_symmetric3(m, dynamics.generalized_force(q, np.eye(2)[[1] * n], no_force, body))
+    c = dynamics.com(q, v, body)
+    com_x, com_x_dot = c[:, 0], c[:, 2]
+    accel0 = com_x_accel(q, v, at_tau1, body)
+    accel1 = com_x_accel(q, np.zeros_like(v), per_tau2, body)  # the linear part: no velocity terms
+    return com_x + com_x_dot / omega0, com_x_dot + accel0 / omega0, accel1 / omega0
+
+
+def capture_tau2(
+    tau2: np.ndarray, xcom: np.ndarray, d0: np.ndarray, d1: np.ndarray, band: float, rate: float
+) -> np.ndarray:
+    """tau2 (N,) nearest the command with -rate (band + xcom) <= d0 + d1 tau2 <= rate (band - xcom)."""
+    hi_rate, lo_rate = rate * (band - xcom), -rate * (band + xcom)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a, b = (hi_rate - d0) / d1, (lo_rate - d0) / d1
+    lower, upper = np.where(d1 > 0, b, a), np.where(d1 > 0, a, b)
+    usable = np.isfinite(lower) & np.isfinite(upper) & (np.abs(d1) > 0)
+    # An empty interval (lower > upper): every tau2 between its ends violates the pair by the same total.
+    lo, hi = np.minimum(lower, upper), np.maximum(lower, upper)
+    clipped = np.where(lower <= upper, np.clip(tau2, lower, upper), np.clip(tau2, lo, hi))
+    return np.where(usable, clipped, tau2)
+
+
+class CaptureFilter(BatchedSystem):
+    """Inputs ``tau1``, ``tau2`` [N m], ``state``, ``case``; output ``tau2`` [N m].
+
+    ``omega0`` [1/s] is the supervisor's (sqrt(g / L)); see the module docstring.
+    """
+
+    def __init__(self, body: BodyParams, params: CaptureFilterParams, omega0: float, batch_size: int = 1):
+        super().__init__(batch_size)
+        self.declare_input("tau1", 1)
+        self.declare_input("tau2", 1)
+        self.declare_input("state", 6)
+        self.declare_input("case", 1)
+
+        def law(context):
+            tau2 = self.read(context, "tau2")[:, 0]
+            in3 = self.read(context, "case")[:, 0] == 3
+            if params.max_beta_tilde is not None:
+                in3 &= np.abs(self.read(context, "state")[:, 2] - body.beta0) < params.max_beta_tilde
+            if not in3.any():
+                return tau2[:, None]
+            x = self.read(context, "state")[in3]
+            xcom, d0, d1 = xcom_rate_affine(x, self.read(context, "tau1")[in3, 0], body, omega0)
+            out = tau2.copy()
+            out[in3] = capture_tau2(tau2[in3], xcom, d0, d1, params.band, params.rate)
+            return out[:, None]
+
+        self.declare_direct_output("tau2", 1, law, ("tau1", "tau2", "state", "case"))
