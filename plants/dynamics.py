@@ -203,6 +203,22 @@ def forward_dynamics(q: Any, v: Any, tau: Any, hip_force: Any, p: BodyParams) ->
     return solve_symmetric3(mass_matrix(q, p), rhs)
 
 
+def affine_in_torques(q: Any, v: Any, p: BodyParams) -> tuple[Any, Any, Any]:
+    """(a0, a1, a2) with q'' = a0 + a1 tau1 + a2 tau2 by Eq. (1) without the hip force, each (..., 3).
+
+    a0 = M^-1 (-c - g) [rad/s^2]; a_k = M^-1 B e_k [rad/(s^2 N m)]. For the
+    torque filters, which need q'' as a function of the torques they choose.
+    """
+    m = mass_matrix(q, p)
+    shape = np.shape(q)[:-1] + (2,)
+    no_force = np.zeros(shape)
+
+    def per_unit(k: int) -> Any:
+        return solve_symmetric3(m, generalized_force(q, np.broadcast_to(np.eye(2)[k], shape), no_force, p))
+
+    return solve_symmetric3(m, -bias(q, v, p)), per_unit(0), per_unit(1)
+
+
 def contact_force(q: Any, v: Any, vdot: Any, hip_force: Any, p: BodyParams) -> Vec2:
     """World force [N] of the log on the foot: sum_i m_i (a_i + g y) - F_hip."""
     a0, a1, a2 = accelerations(q, v, vdot, p)

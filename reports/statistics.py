@@ -612,7 +612,8 @@ def in_paper_case_order(df: pd.DataFrame) -> pd.Series:
     if not set(columns) <= set(df.columns):
         raise KeyError(f"the results table lacks the transition counts {columns}")
     counts = df[list(columns)].astype(float)
-    kicks = df[kick_force_columns(df)].notna().sum(axis=1) if kick_force_columns(df) else 0
+    force_columns = kick_force_columns(df)
+    kicks = df[force_columns].notna().sum(axis=1) if force_columns else 0
     ok = counts.notna().all(axis=1)
     order = (counts[list(OUT_OF_ORDER_SWITCHES)].sum(axis=1) == 0) & (counts["switches_12"] <= kicks)
     return ok & order

@@ -38,15 +38,8 @@ import numpy as np
 
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
-from logbalance.systems.batched import BatchedSystem, interleave
+from logbalance.systems.batched import BatchedSystem
 from logbalance.systems.controller_params import CaptureFilterParams
-
-
-def com_x_accel(q: np.ndarray, v: np.ndarray, qdd: np.ndarray, body: BodyParams) -> np.ndarray:
-    """COM_x'' [m/s^2] for joint accelerations qdd (N, 3)."""
-    masses = (body.m0, body.m1, body.m2)
-    points = dynamics.accelerations(q, v, qdd, body)
-    return sum(m * a[0] for m, a in zip(masses, points, strict=True)) / body.total_mass
 
 
 def xcom_rate_affine(
@@ -54,19 +47,17 @@ def xcom_rate_affine(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(xcom, d0, d1), each (N,): XCoM [m] and XCoM' = d0 + d1 tau2 [m/s], tau1 (N,) given [N m]."""
     q, v = x[:, :3], x[:, 3:]
-    n = x.shape[0]
-    m = dynamics.mass_matrix(q, body)
-    no_force = np.zeros((n, 2))
-    at_tau1 = dynamics.solve_symmetric3(
-        m,
-        dynamics.generalized_force(q, interleave(tau1, np.zeros(n)), no_force, body)
-        - dynamics.bias(q, v, body),
-    )
-    per_tau2 = dynamics.solve_symmetric3(m, dynamics.generalized_force(q, np.eye(2)[[1] * n], no_force, body))
+    no_force = np.zeros((x.shape[0], 2))
+    drift, per_tau1, per_tau2 = dynamics.affine_in_torques(q, v, body)
+
+    def com_x_accel(v: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        # Newton for the whole body (the foot is massless): COM_x'' = the log's F_x / total mass.
+        return dynamics.contact_force(q, v, qdd, no_force, body)[0] / body.total_mass
+
     c = dynamics.com(q, v, body)
     com_x, com_x_dot = c[:, 0], c[:, 2]
-    accel0 = com_x_accel(q, v, at_tau1, body)
-    accel1 = com_x_accel(q, np.zeros_like(v), per_tau2, body)  # the linear part: no velocity terms
+    accel0 = com_x_accel(v, drift + per_tau1 * tau1[:, None])
+    accel1 = com_x_accel(np.zeros_like(v), per_tau2)  # the linear part: no velocity terms
     return com_x + com_x_dot / omega0, com_x_dot + accel0 / omega0, accel1 / omega0
 
 
@@ -79,9 +70,9 @@ def capture_tau2(
         a, b = (hi_rate - d0) / d1, (lo_rate - d0) / d1
     lower, upper = np.where(d1 > 0, b, a), np.where(d1 > 0, a, b)
     usable = np.isfinite(lower) & np.isfinite(upper) & (np.abs(d1) > 0)
-    # An empty interval (lower > upper): every tau2 between its ends violates the pair by the same total.
-    lo, hi = np.minimum(lower, upper), np.maximum(lower, upper)
-    clipped = np.where(lower <= upper, np.clip(tau2, lower, upper), np.clip(tau2, lo, hi))
+    # An empty interval (lower > upper): every tau2 between its ends violates the pair by the same
+    # total, so clipping to the ends in either order serves both cases.
+    clipped = np.clip(tau2, np.minimum(lower, upper), np.maximum(lower, upper))
     return np.where(usable, clipped, tau2)
 
 
@@ -99,14 +90,13 @@ class CaptureFilter(BatchedSystem):
         self.declare_input("case", 1)
 
         def law(context):
-            tau2 = self.read(context, "tau2")[:, 0]
+            tau2, state = self.read(context, "tau2")[:, 0], self.read(context, "state")
             in3 = self.read(context, "case")[:, 0] == 3
             if params.max_beta_tilde is not None:
-                in3 &= np.abs(self.read(context, "state")[:, 2] - body.beta0) < params.max_beta_tilde
+                in3 &= np.abs(state[:, 2] - body.beta0) < params.max_beta_tilde
             if not in3.any():
                 return tau2[:, None]
-            x = self.read(context, "state")[in3]
-            xcom, d0, d1 = xcom_rate_affine(x, self.read(context, "tau1")[in3, 0], body, omega0)
+            xcom, d0, d1 = xcom_rate_affine(state[in3], self.read(context, "tau1")[in3, 0], body, omega0)
             out = tau2.copy()
             out[in3] = capture_tau2(tau2[in3], xcom, d0, d1, params.band, params.rate)
             return out[:, None]

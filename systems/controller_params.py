@@ -14,7 +14,7 @@ m^2, its x_contact weight per m^2).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 from logbalance.plants.human_limits import JointRanges, TorqueLimits
 from logbalance.plants.validation import check_choice, check_fields
@@ -454,16 +454,15 @@ class ControllerParams:
             raise ValueError(
                 f"ControllerParams.theta_des_limit = {self.theta_des_limit!r}: must lie in (0, pi/2)"
             )
-        for f in fields(self):
-            if f.name in ("case1", "case2", "case3", "ankle", "supervisor", "range_filter", "capture"):
-                expected = {
-                    "case1": Case1Params,
-                    "case2": Case2Params,
-                    "case3": Case3Params,
-                    "ankle": AnklePIDParams,
-                    "supervisor": SupervisorParams,
-                    "range_filter": RangeFilterParams,
-                    "capture": CaptureFilterParams,
-                }[f.name]
-                if not isinstance(getattr(self, f.name), expected):
-                    raise TypeError(f"ControllerParams.{f.name} must be a {expected.__name__}")
+        nested = {
+            "case1": Case1Params,
+            "case2": Case2Params,
+            "case3": Case3Params,
+            "ankle": AnklePIDParams,
+            "supervisor": SupervisorParams,
+            "range_filter": RangeFilterParams,
+            "capture": CaptureFilterParams,
+        }
+        for name, expected in nested.items():
+            if not isinstance(getattr(self, name), expected):
+                raise TypeError(f"ControllerParams.{name} must be a {expected.__name__}")

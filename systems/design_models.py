@@ -26,6 +26,7 @@ DiscreteTimeLinearQuadraticRegulator.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,6 +68,11 @@ class ReducedConstants:
     @property
     def C4(self) -> float:
         return self.C1
+
+    @property
+    def omega0(self) -> float:
+        """sqrt(g / L) [1/s]: the inverted pendulum's rate, by which Hof's XCoM extrapolates the COM."""
+        return math.sqrt(self.g_over_L)
 
 
 def paper_constants(p: BodyParams) -> ReducedConstants:

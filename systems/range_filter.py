@@ -58,15 +58,8 @@ def barrier_rows(
     ``JointRanges.linear_bounds``' joint rows.
     """
     q, v = x[:, :3], x[:, 3:]
-    m = dynamics.mass_matrix(q, body)
-    drift = dynamics.solve_symmetric3(m, -dynamics.bias(q, v, body))  # q'' at tau = 0 [rad/s^2]
+    drift, per_tau1, per_tau2 = dynamics.affine_in_torques(q, v, body)  # q'' at tau = 0, d q''/d tau_k
     n = x.shape[0]
-    no_force = np.zeros((n, 2))
-
-    def per_unit(k: int) -> np.ndarray:  # M^-1 B e_k, B from Eq. (1) itself
-        return dynamics.solve_symmetric3(m, dynamics.generalized_force(q, np.eye(2)[[k] * n], no_force, body))
-
-    per_tau1, per_tau2 = per_unit(0), per_unit(1)
     a, ub = ranges.linear_bounds()
     s, limit = a[JOINT_ROWS], ub[JOINT_ROWS] - margin
 

@@ -10,8 +10,6 @@ case may leave it at once).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from logbalance.plants import dynamics
@@ -79,7 +77,7 @@ class CaseSupervisor(BatchedSystem):
         self._dwell = self.DeclareDiscreteState(np.full(self.batch_size, np.inf))
         self.DeclareStateOutputPort("case", self._case)
 
-        omega0 = math.sqrt(paper_constants(body).g_over_L)  # the inverted pendulum's [1/s]
+        omega0 = paper_constants(body).omega0
 
         def update(context, discrete_state):
             x = self.read(context, "state")

@@ -32,8 +32,6 @@ changes the torques as little as it must to keep every joint in those ranges.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ZeroOrderHold
@@ -130,7 +128,7 @@ def build_switched_controller(
     c(theta_des, pid.GetInputPort("theta_des"))
     tau1, tau2 = pid.GetOutputPort("tau1"), selector.GetOutputPort("tau2")
     if params.capture.enabled:
-        omega0 = math.sqrt(paper_constants(body).g_over_L)
+        omega0 = paper_constants(body).omega0  # the supervisor's
         capture = add("case3_capture", CaptureFilter(body, params.capture, omega0, n))
         c(tau1, capture.GetInputPort("tau1"))
         c(tau2, capture.GetInputPort("tau2"))

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
@@ -13,7 +11,7 @@ from logbalance.systems.controller_params import CaptureFilterParams
 from logbalance.systems.design_models import paper_constants
 
 P = BodyParams()
-OMEGA0 = math.sqrt(paper_constants(P).g_over_L)
+OMEGA0 = paper_constants(P).omega0
 
 
 def _states(n: int, seed: int) -> np.ndarray:

@@ -435,3 +435,13 @@ def test_foot_roll_refuses_a_com_beyond_the_foot_tilt_bound():
     reachable = r"\(reachable: \[-0.406, 0.406\] m\)"
     with pytest.raises(ValueError, match=r"foot_roll: COM_x = 0.5 m is not reached .* " + reachable):
         foot_roll(0.5, P)
+
+
+def test_accelerations_are_affine_in_the_torques_as_eq_1_says():
+    """affine_in_torques' a0 + a1 tau1 + a2 tau2 is forward_dynamics without the hip force."""
+    q, v, tau, _ = random_states(15)
+    a0, a1, a2 = dyn.affine_in_torques(q, v, P)
+    expected = dyn.forward_dynamics(q, v, tau, np.zeros((15, 2)), P)
+    np.testing.assert_allclose(a0 + a1 * tau[:, :1] + a2 * tau[:, 1:], expected, rtol=1e-10, atol=1e-9)
+    single = dyn.affine_in_torques(q[0], v[0], P)  # one instance, without a batch axis
+    np.testing.assert_allclose(single[2], a2[0], rtol=1e-14)
