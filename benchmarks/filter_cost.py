@@ -2,10 +2,10 @@
 
 Prints the per-run wall time of BatchSimulator on the same scenarios (the
 paper's kick protocol squeezed into ``--horizon`` seconds, batch ``--batch``)
-with both filters off, with the joint-range filter alone (the controller's
-defaults), with Case 3's capture filter alone and with both, alternating
+with both filters off, with the joint-range filter alone, with Case 3's
+capture filter alone and with both (the controller's defaults), alternating
 them ``--repeats`` times, and the ratio of each median to that with both off.
-There is no target: the filters are options, and this says what they cost.
+There is no target: each filter can be turned off, and this says what they cost.
 
     python benchmarks/filter_cost.py [--horizon 2.0] [--batch 100] [--repeats 3]
 """
@@ -30,12 +30,12 @@ def main() -> None:
     args = parser.parse_args()
 
     x0, kicks = scenarios(args.batch, args.horizon)
-    no_range, capture = RangeFilterParams(enabled=False), CaptureFilterParams(enabled=True)
+    no_range, no_capture = RangeFilterParams(enabled=False), CaptureFilterParams(enabled=False)
     variants = {
-        "both off": ControllerParams(range_filter=no_range),
-        "range (defaults)": ControllerParams(),
-        "capture": ControllerParams(range_filter=no_range, capture=capture),
-        "both": ControllerParams(capture=capture),
+        "both off": ControllerParams(range_filter=no_range, capture=no_capture),
+        "range": ControllerParams(capture=no_capture),
+        "capture": ControllerParams(range_filter=no_range),
+        "both (defaults)": ControllerParams(),
     }
     sims = {
         name: BatchSimulator(controller=c, batch_size=args.batch, horizon=args.horizon)
@@ -50,7 +50,7 @@ def main() -> None:
     print(f"per-run cost, {args.horizon:g} s per run, batch {args.batch}, median of {args.repeats}:")
     for name, t in times.items():
         print(f"  {name:17s} {1e3 * float(np.median(t)):8.2f} ms per run")
-    for name in ("range (defaults)", "capture", "both"):
+    for name in ("range", "capture", "both (defaults)"):
         ratio = float(np.median(times[name]) / np.median(times["both off"]))
         print(f"  {name} / both off: {ratio:.2f}x")
 

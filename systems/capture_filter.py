@@ -25,9 +25,14 @@ affine in tau2 with tau1 as the ankle PID commands it (the hip force, which
 the controller does not measure, taken as zero). Each condition is then a
 bound on tau2; where the two conflict, tau2 is held nearest the command
 between them (the least summed violation). Outside Case 3 the torque passes
-unchanged, and so it does with the torso bent beyond
-``CaptureFilterParams.max_beta_tilde`` (when set): holding the COM must not
-keep a torso that far off from being restored. The joint-range filter
+unchanged, and so it does with the XCoM beyond
+``CaptureFilterParams.max_xcom`` (2 cm by default, the band of Case 1):
+the barrier keeps the XCoM in a band it is in, and a COM handed over
+outside that band is falling, which is Case 2's work (3 -> 2), not a
+demand on Case 3's hip to bring it back at the barrier's rate (acting at
+every XCoM, the filter lost the IC sweep's leans from -4.9 cm back and from
+8.2 cm forward to the joints' ranges; docs/controller.md). Optionally it passes the torque with the torso
+bent beyond ``max_beta_tilde`` too. The joint-range filter
 (range_filter.py) acts after this layer, so the anatomical ranges keep
 priority over the band.
 """
@@ -97,8 +102,11 @@ class CaptureFilter(BatchedSystem):
             if not in3.any():
                 return tau2[:, None]
             xcom, d0, d1 = xcom_rate_affine(state[in3], self.read(context, "tau1")[in3, 0], body, omega0)
+            bounded = capture_tau2(tau2[in3], xcom, d0, d1, params.band, params.rate)
+            if params.max_xcom is not None:
+                bounded = np.where(np.abs(xcom) < params.max_xcom, bounded, tau2[in3])
             out = tau2.copy()
-            out[in3] = capture_tau2(tau2[in3], xcom, d0, d1, params.band, params.rate)
+            out[in3] = bounded
             return out[:, None]
 
         self.declare_direct_output("tau2", 1, law, ("tau1", "tau2", "state", "case"))

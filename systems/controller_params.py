@@ -217,7 +217,7 @@ class SupervisorParams:
     beta_rate_exit_case3, near its equilibrium angle and nearly at rest
     there, so that the next case does not have to brake it (braking the
     torso throws the COM the other way). A threshold set to None is not
-    tested; with all three None and com_signal "com_x" this is the paper's
+    tested; with all four None and com_signal "com_x" this is the paper's
     table on COM_x and beta_tilde alone.
 
     "COM" is com_signal: COM_x itself, or (the default) the extrapolated
@@ -245,20 +245,21 @@ class SupervisorParams:
         extrapolated centre of mass.
     com_handover_case3 : float or None
         [m], >= com_exit_case2: |COM| below which Case 2 may hand over
-        (with the capture filter, its band, 0.015).
+        (default 0.015, the capture filter's band).
     beta_handover_case3 : float or None
         [rad], > 0: |beta_tilde| from which Case 2 hands over whatever the
-        XCoM (None: never; with the capture filter, 0.5).
+        XCoM (default 0.5; None: never).
     com_exit_case3 : float or None
-        [m], > 0: |COM| below which Case 3 may hand over to Case 1 (0.01 with
-        the capture filter).
+        [m], > 0: |COM| below which Case 3 may hand over to Case 1 (default
+        0.01).
     beta_rate_exit_case3 : float or None
         [rad/s], > 0: |beta_tilde_dot| below which the torso counts as back
-        (0.2 with the capture filter).
+        (default 0.2).
 
-    The four are None by default (the table of the default controller); the
-    values above are studies/kicks_case_order.toml's, which passes the cases
-    in the paper's order (docs/controller.md).
+    The four defaults are the values above, which with Case 3's capture
+    filter pass the cases in the paper's order (docs/controller.md); all four
+    None is the table without them (the project's default before, whose
+    kicks alternate 2 <-> 3 on the way).
     """
 
     com_enter_case2: float = 0.02
@@ -269,10 +270,10 @@ class SupervisorParams:
     dwell_case2: float = 0.0
     dwell_case3: float = 0.0
     com_signal: str = "xcom"
-    com_handover_case3: float | None = None
-    beta_handover_case3: float | None = None
-    com_exit_case3: float | None = None
-    beta_rate_exit_case3: float | None = None
+    com_handover_case3: float | None = 0.015
+    beta_handover_case3: float | None = 0.5
+    com_exit_case3: float | None = 0.01
+    beta_rate_exit_case3: float | None = 0.2
 
     @property
     def com_return_threshold(self) -> float:
@@ -356,10 +357,10 @@ class CaptureFilterParams:
     ----------
     enabled : bool
         In Case 3, change tau2 as little as it must to keep the extrapolated
-        COM inside +-band. Default False (the paper's Case 3 alone, whose
-        braking of the torso can throw the COM back out, to Case 2): with it
-        the kicks pass the cases in the paper's order, but the forward edge
-        of the IC sweep falls short (docs/controller.md).
+        COM inside +-band. Default True: with it (and the supervisor's
+        hand-over tests that go with it) the kicks pass the cases in the
+        paper's order; False is the paper's Case 3 alone, whose braking of
+        the torso throws the COM back out, to Case 2 (docs/controller.md).
     band : float
         [m], > 0: the XCoM band Case 3 holds; inside the supervisor's
         3 -> 2 threshold, so that Case 3 is left for Case 2 only where the
@@ -369,17 +370,23 @@ class CaptureFilterParams:
         margin h [m]. Larger lets the XCoM approach the edge faster.
     max_beta_tilde : float or None
         [rad], > 0: the filter acts only while |beta_tilde| is below this (a
-        torso bent further is restored first). None (default): always in Case 3.
+        torso bent further is restored first). None (default): at every bend.
+    max_xcom : float or None
+        [m], > 0: the filter acts only while |XCoM| is below this; a COM
+        handed to Case 3 beyond it is left to Case 3's LQR and the 3 -> 2
+        return. Default 0.02, the supervisor's com_enter_case2. None: at
+        every XCoM (the IC sweep then ends at -4.8 cm backwards).
     """
 
-    enabled: bool = False
+    enabled: bool = True
     band: float = 0.015
     rate: float = 5.0
     max_beta_tilde: float | None = None
+    max_xcom: float | None = 0.02
 
     def __post_init__(self) -> None:
         check_fields(self, "band", "rate")
-        check_fields(self, "max_beta_tilde", optional=True)
+        check_fields(self, "max_beta_tilde", "max_xcom", optional=True)
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@
                                    +-> case3_lqr -> tau2 (Case 3)
                                    |            \\-> contact_to_theta_3 -> theta_des (Case 3)
     state -> supervisor -> case -> selector -> tau2, theta_des -> [ankle_range] -> ankle_pid -> tau1
-                                                    tau1, tau2 -> [range_filter] -> joint_torques -> tau
+                                   tau1, tau2 -> [case3_capture] -> [range_filter] -> joint_torques -> tau
 
 The state is sampled once, by a ZeroOrderHold at the control period; every
 layer is a direct function of that sample, with discrete state only where
@@ -17,8 +17,11 @@ chain adds one sample-and-hold, not one sample of delay per layer.
 With ``params.ankle_range_margin`` set, ``ankle_range`` (FootAngleLimits)
 bounds the selected theta_des so that the ankle angle it implies with the
 sampled alpha stays that margin inside ``params.joint_ranges``. With
-``params.range_filter.enabled`` (the default), ``range_filter`` (RangeFilter)
-changes the torques as little as it must to keep every joint in those ranges.
+``params.capture.enabled`` (the default), ``case3_capture`` (CaptureFilter)
+changes Case 3's hip torque as little as it must to keep the extrapolated
+COM inside its band. With ``params.range_filter.enabled`` (the default),
+``range_filter`` (RangeFilter) changes the torques as little as it must to
+keep every joint in those ranges.
 
 .. pydrake_system::
     name: SwitchedController

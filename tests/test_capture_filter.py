@@ -83,7 +83,7 @@ def test_filter_passes_tau2_outside_case3(case):
 def test_filter_bounds_tau2_in_case3_instance_by_instance():
     """A batch gives the same torques as each instance alone, and the bound is the one capture_tau2 gives."""
     x, tau = _states(6, 8), np.column_stack([np.full(6, 300.0), np.linspace(-900.0, 900.0, 6)])
-    params = CaptureFilterParams(enabled=True)
+    params = CaptureFilterParams(enabled=True, max_xcom=None)
     batch = _filtered(3.0, x, tau, params)
     single = [_filtered(3.0, x[i : i + 1], tau[i : i + 1], params)[0] for i in range(6)]
     np.testing.assert_array_equal(batch, single)
@@ -96,26 +96,41 @@ def test_filter_leaves_a_torso_bent_beyond_its_limit_alone():
     x, tau = _states(6, 9), np.column_stack([np.full(6, 300.0), np.linspace(-900.0, 900.0, 6)])
     x[:3, 2] = P.beta0 + 0.6  # bent beyond the limit below
     x[3:, 2] = P.beta0 + 0.1
-    free = _filtered(3.0, x, tau, CaptureFilterParams(enabled=True))
-    limited = _filtered(3.0, x, tau, CaptureFilterParams(enabled=True, max_beta_tilde=0.5))
+    free = _filtered(3.0, x, tau, CaptureFilterParams(enabled=True, max_xcom=None))
+    limited = _filtered(3.0, x, tau, CaptureFilterParams(enabled=True, max_xcom=None, max_beta_tilde=0.5))
     np.testing.assert_array_equal(limited[:3], tau[:3, 1])
     np.testing.assert_array_equal(limited[3:], free[3:])
     assert np.any(free[:3] != tau[:3, 1])
 
 
-def test_capture_filter_is_off_by_default_and_joins_the_diagram_when_on():
+def test_filter_leaves_an_xcom_beyond_max_xcom_to_case3():
+    """Inside max_xcom the bound of capture_tau2; beyond it (a falling COM, Case 2's) the command."""
+    x, tau = _states(40, 10), np.column_stack([np.full(40, 300.0), np.linspace(-900.0, 900.0, 40)])
+    xcom, d0, d1 = xcom_rate_affine(x, tau[:, 0], P, OMEGA0)
+    beyond = np.abs(xcom) >= 0.02
+    assert 5 < beyond.sum() < 35  # both kinds are in the sample
+    out = _filtered(3.0, x, tau, CaptureFilterParams(enabled=True, max_xcom=0.02))
+    np.testing.assert_array_equal(out[beyond], tau[beyond, 1])
+    bound = capture_tau2(tau[:, 1], xcom, d0, d1, 0.015, 5.0)
+    np.testing.assert_allclose(out[~beyond], bound[~beyond], rtol=1e-12)
+    assert np.any(out[~beyond] != tau[~beyond, 1])
+
+
+def test_capture_filter_is_on_by_default_and_leaves_the_diagram_when_off():
     from logbalance.systems.controller_params import ControllerParams
     from logbalance.systems.switched_controller import build_switched_controller
 
     def names(params):
         return {s.get_name() for s in build_switched_controller(body=P, params=params).GetSystems()}
 
-    assert "case3_capture" not in names(ControllerParams())
-    assert "case3_capture" in names(ControllerParams(capture=CaptureFilterParams(enabled=True)))
+    assert CaptureFilterParams().max_xcom == 0.02
+    assert "case3_capture" in names(ControllerParams())
+    assert "case3_capture" not in names(ControllerParams(capture=CaptureFilterParams(enabled=False)))
 
 
 @pytest.mark.parametrize(
-    "field,value", [("band", 0.0), ("rate", -1.0), ("band", "wide"), ("max_beta_tilde", 0.0)]
+    "field,value",
+    [("band", 0.0), ("rate", -1.0), ("band", "wide"), ("max_beta_tilde", 0.0), ("max_xcom", -0.02)],
 )
 def test_bad_capture_parameters_are_refused(field, value):
     with pytest.raises((TypeError, ValueError), match=f"CaptureFilterParams.{field}"):

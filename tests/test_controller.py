@@ -255,10 +255,9 @@ def test_supervisor_hands_over_on_the_torso_rate_and_the_capture_band():
     """Case 2 hands a torso still moving to Case 3, not Case 1; it hands over only with the XCoM
     inside the capture band, or with the torso bent beyond beta_handover_case3; Case 3 ends only with
     the XCoM inside com_exit_case3. None drops a test."""
-    s = CASE_ORDER.supervisor
+    s = SupervisorParams()
     assert (s.com_handover_case3, s.beta_handover_case3) == (0.015, 0.5)
     assert (s.com_exit_case3, s.beta_rate_exit_case3) == (0.01, 0.2)
-    assert SupervisorParams().com_handover_case3 is None  # off by default
     cases = np.array([2.0, 2.0, 2.0, 2.0, 2.0, 3.0, 3.0, 3.0])
     com = np.full(8, 0.002)
     xcom = np.array([0.002, 0.002, 0.018, 0.012, 0.018, 0.012, 0.008, 0.008])
@@ -441,11 +440,12 @@ COM_X_TABLE = ControllerParams(
     capture=CaptureFilterParams(enabled=False),
 )
 
-#: The defaults with Case 3's capture filter and its hand-over tests (studies/kicks_case_order.toml).
-CASE_ORDER = ControllerParams(
-    capture=CaptureFilterParams(enabled=True, band=0.015, rate=5.0),
+#: The defaults without Case 3's capture filter and its hand-over tests (studies/kicks_sliding.toml):
+#: the project's defaults before, whose Cases 2 and 3 alternate on the band's edge.
+SLIDING = ControllerParams(
+    capture=CaptureFilterParams(enabled=False),
     supervisor=SupervisorParams(
-        com_handover_case3=0.015, beta_handover_case3=0.5, com_exit_case3=0.01, beta_rate_exit_case3=0.2
+        com_handover_case3=None, beta_handover_case3=None, com_exit_case3=None, beta_rate_exit_case3=None
     ),
 )
 
@@ -453,11 +453,11 @@ CASE_ORDER = ControllerParams(
 @pytest.mark.parametrize("force", [100.0, -80.0])
 def test_one_kick_passes_through_the_cases_in_order(force):
     """The paper's order after a kick: 1 -> 2 first, Case 3 on the way, back in Case 1 for good;
-    every Case 2 episode under 1 s. Exactly 1 -> 2 -> 3 -> 1 on the paper's COM_x table and with the
-    capture filter (CASE_ORDER); the default extrapolated-COM rule alternates 2 <-> 3 (and may
-    re-enter 2 from 1) on the way."""
+    every Case 2 episode under 1 s. Exactly 1 -> 2 -> 3 -> 1 with the defaults and on the paper's
+    COM_x table; without the capture filter (SLIDING) the extrapolated-COM rule alternates 2 <-> 3
+    (and may re-enter 2 from 1) on the way."""
     kick = np.array([[[1.0, 1.1, force, 0.0]]])
-    for params, exact in ((ControllerParams(), False), (COM_X_TABLE, True), (CASE_ORDER, True)):
+    for params, exact in ((ControllerParams(), True), (COM_X_TABLE, True), (SLIDING, False)):
         sim = BatchSimulator(body=P, controller=params, batch_size=1, horizon=6.0)
         result = sim.run(equilibrium(P).state[None], kick, record=[0])
         m, traj = result.metrics.iloc[0], result.trajectories[0]
@@ -512,13 +512,14 @@ def test_kicks_are_recovered_by_the_defaults_and_not_by_the_previous_weak_ankle(
 
 
 def test_extrapolated_com_rule_recovers_kicks_the_com_x_table_does_not():
-    """-120 N and 220 N kicks: the defaults recover both; the same controller on the paper's COM_x
-    table (without the range filter) falls from both, the ankle past its dorsiflexion range or the
-    torso past the hip's flexion range."""
+    """-120 N and 220 N kicks: the extrapolated-COM table without the capture filter (SLIDING)
+    recovers both; the same controller on the paper's COM_x table (without the range filter) falls
+    from both, the ankle past its dorsiflexion range or the torso past the hip's flexion range. (The
+    defaults recover 220 N and fall from -120 N, test below.)"""
     forces = [-120.0, 220.0]
     kicks = np.array([[[1.0, 1.1, f, 0.0]] for f in forces])
     x0 = np.tile(equilibrium(P).state, (2, 1))
-    new = BatchSimulator(body=P, batch_size=2, horizon=6.0).run(x0, kicks).metrics
+    new = BatchSimulator(body=P, controller=SLIDING, batch_size=2, horizon=6.0).run(x0, kicks).metrics
     old = BatchSimulator(body=P, controller=COM_X_TABLE, batch_size=2, horizon=6.0).run(x0, kicks).metrics
     assert new["stabilized"].all(), new
     assert (new["case2_longest"] < 1.0).all()
@@ -526,13 +527,17 @@ def test_extrapolated_com_rule_recovers_kicks_the_com_x_table_does_not():
 
 
 def test_capture_filter_recovers_large_kicks_in_order_where_the_com_x_table_falls():
-    """220 N and 240 N kicks: CASE_ORDER recovers both exactly 1 -> 2 -> 3 -> 1; the paper's COM_x
-    table returns 3 -> 2 and falls from both, the torso past the hip's flexion range."""
-    forces = [220.0, 240.0]
+    """220 N and 240 N kicks: the defaults recover both exactly 1 -> 2 -> 3 -> 1; the paper's COM_x
+    table returns 3 -> 2 and falls from both, the torso past the hip's flexion range. The price of
+    the order: a -120 N kick, which SLIDING recovers after 14 returns 3 -> 2, falls by hip extension."""
+    forces = [220.0, 240.0, -120.0]
     kicks = np.array([[[1.0, 1.1, f, 0.0]] for f in forces])
-    x0 = np.tile(equilibrium(P).state, (2, 1))
-    new = BatchSimulator(body=P, controller=CASE_ORDER, batch_size=2, horizon=6.0).run(x0, kicks).metrics
-    old = BatchSimulator(body=P, controller=COM_X_TABLE, batch_size=2, horizon=6.0).run(x0, kicks).metrics
+    x0 = np.tile(equilibrium(P).state, (3, 1))
+    both = BatchSimulator(body=P, batch_size=3, horizon=6.0).run(x0, kicks).metrics
+    assert both["fall_reason"].iloc[2] == "hip_extension", both
+    new = both.iloc[:2]
+    paper_table = BatchSimulator(body=P, controller=COM_X_TABLE, batch_size=2, horizon=6.0)
+    old = paper_table.run(x0[:2], kicks[:2]).metrics
     assert new["stabilized"].all(), new
     assert (new["switches"] == 3).all() and (new["switches_31"] == 1).all()
     assert (new["case2_longest"] < 1.0).all()

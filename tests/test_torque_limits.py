@@ -16,8 +16,11 @@ from logbalance.systems.simulation import BatchSimulator
 
 P = BodyParams()
 EQ_TAU = equilibrium(P).tau
-#: A kick hard enough that the unlimited controller asks for far more than a human hip gives.
+#: A kick that asks for fast torque changes.
 HARD_KICK = np.array([[[0.5, 0.6, 180.0, 0.0]]])
+#: A lean from which the unlimited controller asks for far more than a human hip gives (about
+#: 720 N m; with Case 3's capture filter even a 240 N kick stays within the human limits).
+HARD_LEAN = 0.06  # [m], COM_x(0)
 
 
 def run_with(limits: TorqueLimits | None, x0: np.ndarray, kicks: np.ndarray | None, horizon: float = 2.0):
@@ -25,15 +28,15 @@ def run_with(limits: TorqueLimits | None, x0: np.ndarray, kicks: np.ndarray | No
     return sim.run(x0[None], kicks, record=[0]).trajectories[0]
 
 
-def test_unlimited_controller_exceeds_the_human_limits_on_a_hard_kick():
+def test_unlimited_controller_exceeds_the_human_limits_from_a_hard_lean():
     """Else the saturation tests below would pass without ever saturating."""
-    traj = run_with(None, equilibrium(P).state, HARD_KICK)
+    traj = run_with(None, rigid_lean(HARD_LEAN, P), None)
     tau = traj[["tau1", "tau2"]].to_numpy()
     assert not HUMAN.admits(tau).all()
 
 
 def test_saturated_controller_never_commands_beyond_its_limits():
-    traj = run_with(HUMAN, equilibrium(P).state, HARD_KICK)
+    traj = run_with(HUMAN, rigid_lean(HARD_LEAN, P), None)
     tau = traj[["tau1", "tau2"]].to_numpy()
     assert HUMAN.admits(tau).all(), (tau.min(axis=0), tau.max(axis=0))
     # ... and it does saturate: the bound is reached, so the limit acted.
