@@ -13,7 +13,8 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Context, InputPort, LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, Context, InputPort, LeafSystem, ValueProducer
 
 from logbalance.plants.human_on_log import check_batch_size
 
@@ -46,6 +47,39 @@ class BatchedSystem(LeafSystem):
 
         tickets = {self._inputs[n][0].ticket() for n in depends_on}
         self.DeclareVectorOutputPort(name, width * self.batch_size, calc, prerequisites_of_calc=tickets)
+
+    def declare_direct_outputs(
+        self,
+        ports: tuple[tuple[str, int], ...],
+        law: Callable[[Context], np.ndarray],
+        depends_on: tuple[str, ...],
+    ) -> None:
+        """Outputs (name, per-instance width) that slice one law(context) -> (N, sum of widths).
+
+        The law is a Drake cache entry on the named inputs, so it is evaluated
+        once per change of them, not once per port.
+        """
+        tickets = {self._inputs[n][0].ticket() for n in depends_on}
+        total = sum(width for _, width in ports)
+
+        def calc(context: Context, value: AbstractValue) -> None:
+            value.set_value(np.asarray(law(context), dtype=float).reshape(self.batch_size, total))
+
+        entry = self.DeclareCacheEntry(
+            "+".join(name for name, _ in ports),
+            ValueProducer(allocate=AbstractValue.Make(np.zeros((self.batch_size, total))).Clone, calc=calc),
+            tickets,
+        )
+        start = 0
+        for name, width in ports:
+
+            def output(context: Context, out: BasicVector, cols: slice = slice(start, start + width)) -> None:
+                out.SetFromVector(entry.Eval(context)[:, cols].reshape(-1))
+
+            self.DeclareVectorOutputPort(
+                name, width * self.batch_size, output, prerequisites_of_calc={entry.ticket()}
+            )
+            start += width
 
     def declare_state_output(self, name: str, width: int, state_index: int) -> None:
         """An output that is the discrete state group itself (so it changes only at samples)."""

@@ -31,10 +31,10 @@ the barrier keeps the XCoM in a band it is in, and a COM handed over
 outside that band is falling, which is Case 2's work (3 -> 2), not a
 demand on Case 3's hip to bring it back at the barrier's rate (acting at
 every XCoM, the filter lost the IC sweep's leans from -4.9 cm back and from
-8.2 cm forward to the joints' ranges; docs/controller.md). Optionally it passes the torque with the torso
-bent beyond ``max_beta_tilde`` too. The joint-range filter
-(range_filter.py) acts after this layer, so the anatomical ranges keep
-priority over the band.
+8.2 cm forward to the joints' ranges; docs/controller.md). Optionally it
+passes the torque with the torso bent beyond ``max_beta_tilde`` too. The
+joint-range filter (range_filter.py) acts after this layer, so the
+anatomical ranges keep priority over the band.
 """
 
 from __future__ import annotations

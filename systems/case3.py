@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from logbalance.systems.batched import BatchedSystem, apply_gain
+from logbalance.systems.batched import BatchedSystem, apply_gain, interleave
 from logbalance.systems.body_features import F
 
 
@@ -23,8 +23,8 @@ class Case3Planner(BatchedSystem):
         cols = [F["beta_tilde"], F["beta_tilde_dot"], F["COM_x"], F["COM_x_dot"]]
         self.declare_input("features", len(F))
 
-        def u(context):
-            return -apply_gain(k, self.read(context, "features")[:, cols])
+        def law(context):
+            u = -apply_gain(k, self.read(context, "features")[:, cols])
+            return interleave(tau2_eq + u[:, 0], u[:, 1])
 
-        self.declare_direct_output("tau2", 1, lambda c: tau2_eq + u(c)[:, 0], ("features",))
-        self.declare_direct_output("x_contact_des", 1, lambda c: u(c)[:, 1], ("features",))
+        self.declare_direct_outputs((("tau2", 1), ("x_contact_des", 1)), law, ("features",))

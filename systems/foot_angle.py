@@ -103,15 +103,9 @@ class FootAngleLimits(BatchedSystem):
         self.declare_input("theta_des", 1)
         self.declare_input("state", 6)
 
-        def bounded(context):
-            return limit_to_ankle_range(
-                self.read(context, "theta_des")[:, 0], self.read(context, "state")[:, 1], ranges, margin
-            )
+        def law(context):
+            wanted = self.read(context, "theta_des")[:, 0]
+            bounded = limit_to_ankle_range(wanted, self.read(context, "state")[:, 1], ranges, margin)
+            return interleave(bounded, (bounded != wanted).astype(float))
 
-        self.declare_direct_output("theta_des", 1, lambda c: interleave(bounded(c)), ("theta_des", "state"))
-        self.declare_direct_output(
-            "limited",
-            1,
-            lambda c: interleave((bounded(c) != self.read(c, "theta_des")[:, 0]).astype(float)),
-            ("theta_des", "state"),
-        )
+        self.declare_direct_outputs((("theta_des", 1), ("limited", 1)), law, ("theta_des", "state"))

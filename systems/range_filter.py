@@ -174,6 +174,4 @@ class RangeFilter(BatchedSystem):
             g, b = barrier_rows(x, body, ranges, params.rate, params.margin)
             return nearest_feasible(command, g, b, lo, hi, scale)
 
-        inputs = ("tau1", "tau2", "state")
-        self.declare_direct_output("tau1", 1, lambda c: filtered(c)[:, :1], inputs)
-        self.declare_direct_output("tau2", 1, lambda c: filtered(c)[:, 1:], inputs)
+        self.declare_direct_outputs((("tau1", 1), ("tau2", 1)), filtered, ("tau1", "tau2", "state"))

@@ -106,6 +106,32 @@ def test_filter_gives_the_same_torques_in_any_batch():
         np.testing.assert_array_equal(run(x[i : i + 1], tau[i : i + 1]), whole[i : i + 1])
 
 
+def test_filter_solves_its_program_once_for_both_outputs(monkeypatch):
+    """tau1 and tau2 slice one cached solve (BatchedSystem.declare_direct_outputs): reading both
+    ports solves once, reading again solves nothing, and a new input solves again."""
+    import logbalance.systems.range_filter as rf
+
+    calls = []
+    real = rf.nearest_feasible
+    monkeypatch.setattr(rf, "nearest_feasible", lambda *a: calls.append(1) or real(*a))
+    f = RangeFilter(P, RANGES, RangeFilterParams(), np.array([5.0, -np.inf]), np.full(2, np.inf), 3)
+    ctx = f.CreateDefaultContext()
+    x, tau = _states(3, 6), np.random.default_rng(7).normal(70.0, 400.0, (3, 2))
+    f.GetInputPort("tau1").FixValue(ctx, tau[:, 0])
+    f.GetInputPort("tau2").FixValue(ctx, tau[:, 1])
+    f.GetInputPort("state").FixValue(ctx, x.reshape(-1))
+    both = [f.GetOutputPort(k).Eval(ctx) for k in ("tau1", "tau2", "tau1", "tau2")]
+    assert len(calls) == 1
+    np.testing.assert_array_equal(both[0], both[2])
+    lower, upper = np.array([5.0, -np.inf]), np.full(2, np.inf)
+    command = np.clip(tau, lower, upper)  # the filter's bounds are hard
+    expected = real(command, *barrier_rows(x, P, RANGES, 40.0, 0.0), lower, upper, np.ones(2))
+    np.testing.assert_array_equal(np.column_stack(both[:2]), expected)
+    f.GetInputPort("tau2").FixValue(ctx, tau[:, 1] + 1.0)
+    f.GetOutputPort("tau1").Eval(ctx)
+    assert len(calls) == 2
+
+
 def test_filter_is_on_by_default_and_can_be_turned_off():
     names = {s.get_name() for s in build_switched_controller(body=P).GetSystems()}
     assert "range_filter" in names
