@@ -59,6 +59,7 @@ from logbalance.plants import rolling_contact as rc
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_limits import HUMAN, JointRanges, TorqueLimits, joint_range_violation
 from logbalance.plants.initial_conditions import rigid_lean
+from logbalance.plants.validity import ValidityLimits
 
 _NO_HIP_FORCE = np.zeros(2)
 #: Unit of the program's acceleration variables [rad/s^2]: near-edge recoveries reach tens.
@@ -160,7 +161,7 @@ def _scales(body: BodyParams, limits: TorqueLimits) -> tuple[float, float, np.nd
     return weight * body.l1, weight, np.maximum(np.abs(limits.lower), limits.upper)
 
 
-def _point_constraint(body: BodyParams, limits: TorqueLimits):
+def _point_constraint(body: BodyParams, limits: TorqueLimits, mu: float):
     """The equations of motion and contact conditions at a knot, and at a midpoint.
 
     z = [q (3), v (3), w (2), b (3)] with torques u = w * u_scale and
@@ -174,7 +175,6 @@ def _point_constraint(body: BodyParams, limits: TorqueLimits):
     AutoDiffXd, which gives the solver exact gradients.
     """
     torque_scale, force_scale, u_scale = _scales(body, limits)
-    mu = body.mu
 
     def physics(q: np.ndarray, v: np.ndarray, u: np.ndarray, a: np.ndarray) -> np.ndarray:
         residual = (
@@ -232,6 +232,7 @@ def _transcribe(
     limits: TorqueLimits,
     ranges: JointRanges,
     terminal_tol: float,
+    mu: float,
 ) -> _Transcription:
     n_pts = 2 * len(t) - 1
     prog = MathematicalProgram()
@@ -240,7 +241,7 @@ def _transcribe(
     a = prog.NewContinuousVariables(n_pts, 3, "a")
     eq = dynamics.equilibrium(body)
     _, _, u_scale = _scales(body, limits)
-    point, midpoint = _point_constraint(body, limits)
+    point, midpoint = _point_constraint(body, limits, mu)
     point_ub = np.array([0.0, 0.0, 0.0, np.inf, np.inf, np.inf])
     range_a, range_ub = ranges.linear_bounds()
     step = np.hstack([-np.eye(2), np.eye(2)])
@@ -382,6 +383,7 @@ def constraint_violations(
     limits: TorqueLimits,
     ranges: JointRanges,
     terminal_tol: float,
+    mu: float = ValidityLimits.mu,
 ) -> dict[str, float]:
     """Largest violation of each constraint over the given points (0 if none), in scaled units.
 
@@ -397,6 +399,8 @@ def constraint_violations(
         The body, the torque limits and the joint ranges.
     terminal_tol : float
         Half-width [rad, rad/s] of the terminal box about the equilibrium.
+    mu : float
+        Friction coefficient [1] of the cone |F_t| <= mu F_n.
     """
     _, force_scale, u_scale = _scales(body, limits)
     range_a, range_ub = ranges.linear_bounds()
@@ -407,7 +411,7 @@ def constraint_violations(
         "torque": np.max(np.maximum(u - limits.upper, limits.lower - u) / u_scale),
         "joint_range": np.max(x[:, :3] @ range_a.T - range_ub),
         "normal_force": np.max(-f_n) / force_scale,
-        "friction": np.max(np.abs(f_t) - body.mu * f_n) / force_scale,
+        "friction": np.max(np.abs(f_t) - mu * f_n) / force_scale,
         "terminal_state": np.max(np.abs(x[-1] - eq.state)) - terminal_tol,
     }
     return {k: max(float(np.nan_to_num(v, nan=np.inf)), 0.0) for k, v in out.items()}
@@ -469,6 +473,7 @@ def find_recovery(
     body: BodyParams = BodyParams(),
     limits: TorqueLimits = HUMAN,
     ranges: JointRanges = JointRanges(),
+    mu: float = ValidityLimits.mu,
     horizon: float = 3.0,
     knots: int = 121,
     guess: str | RecoveryResult = "linear_equilibrium_torque",
@@ -489,6 +494,8 @@ def find_recovery(
         COM_x at t = 0 [m] of the lean (``plants.initial_conditions.rigid_lean``).
     body, limits, ranges
         The body, the torque limits and the joint ranges (with the foot tilt).
+    mu : float
+        Friction coefficient [1]: every knot and midpoint keeps |F_t| <= mu F_n.
     horizon : float
         Duration T [s] by which the body must be at rest at the equilibrium.
     knots : int
@@ -546,7 +553,7 @@ def find_recovery(
     resolve_options = _options(solver, iterations, (solver_options or {}) | _RESOLVE[solver])
     solve_time, refinements = 0.0, 0
     while True:
-        tr = _transcribe(x0, t, body, limits, ranges, terminal_tol)
+        tr = _transcribe(x0, t, body, limits, ranges, terminal_tol, mu)
         xc, uc, _ = _hermite_midpoints(t, x, u, body)
         xs, us = np.nan_to_num(_interleave(x, xc)), _interleave(u, uc)
         with np.errstate(all="ignore"):
@@ -569,7 +576,7 @@ def find_recovery(
         with np.errstate(all="ignore"):  # a failed solve may leave any values behind
             defect = float(np.nan_to_num(np.max(np.abs(collocation_defect(t, x, u, body))), nan=np.inf))
             # At the knots and the solution's midpoints, which the program constrains too.
-            violations = constraint_violations(xs, us, body, limits, ranges, terminal_tol)
+            violations = constraint_violations(xs, us, body, limits, ranges, terminal_tol, mu)
             replay = segment_replay_error(t, x, u, body).max(axis=1)
         worst = max(violations, key=violations.get)
         # The trajectory, not the solver's word, decides: a proximal re-solve may stop on

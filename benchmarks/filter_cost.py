@@ -2,10 +2,12 @@
 
 Prints the per-run wall time of BatchSimulator on the same scenarios (the
 paper's kick protocol squeezed into ``--horizon`` seconds, batch ``--batch``)
-with both filters off, with the joint-range filter alone, with Case 3's
-capture filter alone and with both (the controller's defaults), alternating
-them ``--repeats`` times, and the ratio of each median to that with both off.
-There is no target: each filter can be turned off, and this says what they cost.
+with every filter off, with the safety filter's contact rows alone, its
+joint-range rows alone, Case 3's capture filter alone, and all of them (the
+controller's defaults), alternating them ``--repeats`` times, and the ratio
+of each median to that with all off. The fall monitor checks the validity
+verdict in every variant, so the ratios are the filters' own cost. There is
+no target: each filter can be turned off, and this says what they cost.
 
     python benchmarks/filter_cost.py [--horizon 2.0] [--batch 100] [--repeats 3]
 """
@@ -14,11 +16,17 @@ from __future__ import annotations
 
 import argparse
 import time
+from importlib.metadata import version
 
 import numpy as np
 from study_throughput import scenarios  # the same scenarios as the throughput benchmark (this folder)
 
-from logbalance.systems.controller_params import CaptureFilterParams, ControllerParams, RangeFilterParams
+from logbalance.systems.controller_params import (
+    CaptureFilterParams,
+    ContactFilterParams,
+    ControllerParams,
+    RangeFilterParams,
+)
 from logbalance.systems.simulation import BatchSimulator
 
 
@@ -31,11 +39,13 @@ def main() -> None:
 
     x0, kicks = scenarios(args.batch, args.horizon)
     no_range, no_capture = RangeFilterParams(enabled=False), CaptureFilterParams(enabled=False)
+    no_contact = ContactFilterParams(enabled=False)
     variants = {
-        "both off": ControllerParams(range_filter=no_range, capture=no_capture),
-        "range": ControllerParams(capture=no_capture),
-        "capture": ControllerParams(range_filter=no_range),
-        "both (defaults)": ControllerParams(),
+        "all off": ControllerParams(range_filter=no_range, capture=no_capture, contact_filter=no_contact),
+        "contact": ControllerParams(range_filter=no_range, capture=no_capture),
+        "range": ControllerParams(capture=no_capture, contact_filter=no_contact),
+        "capture": ControllerParams(range_filter=no_range, contact_filter=no_contact),
+        "all (defaults)": ControllerParams(),
     }
     sims = {
         name: BatchSimulator(controller=c, batch_size=args.batch, horizon=args.horizon)
@@ -47,12 +57,13 @@ def main() -> None:
             start = time.perf_counter()
             sim.run(x0, kicks)
             times[name].append((time.perf_counter() - start) / args.batch)
+    print(f"drake {version('drake')}, numpy {np.__version__}")
     print(f"per-run cost, {args.horizon:g} s per run, batch {args.batch}, median of {args.repeats}:")
     for name, t in times.items():
         print(f"  {name:17s} {1e3 * float(np.median(t)):8.2f} ms per run")
-    for name in ("range", "capture", "both (defaults)"):
-        ratio = float(np.median(times[name]) / np.median(times["both off"]))
-        print(f"  {name} / both off: {ratio:.2f}x")
+    for name in ("contact", "range", "capture", "all (defaults)"):
+        ratio = float(np.median(times[name]) / np.median(times["all off"]))
+        print(f"  {name} / all off: {ratio:.2f}x")
 
 
 if __name__ == "__main__":

@@ -162,7 +162,9 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument(
         "--recoverable",
         metavar="RDIR",
-        help="a recoverable-set study directory: draw the IC sweeps' ranges inside its recoverable ranges",
+        action="append",
+        help="a recoverable-set study directory: draw each IC sweep's range inside the recoverable range of "
+        "the same torque limits and mu; repeat for several (e.g. one per friction coefficient)",
     )
     report.set_defaults(func=_cmd_report)
 

@@ -17,10 +17,12 @@ from logbalance.plants.human_on_log import (
 )
 from logbalance.plants.muscle_actuators import MuscleActuators, MuscleActuators_
 from logbalance.plants.muscle_params import MuscleParams
+from logbalance.plants.validity import LIMIT_NAMES, ValidityLimits
 
 __all__ = [
     "HUMAN",
     "HUMAN_PER_LEG",
+    "LIMIT_NAMES",
     "BodyParams",
     "Equilibrium",
     "HumanOnLog",
@@ -31,6 +33,7 @@ __all__ = [
     "MuscleParams",
     "SingularFootError",
     "TorqueLimits",
+    "ValidityLimits",
     "equilibrium",
     "joint_range_violation",
     "linearize_at_equilibrium",

@@ -47,10 +47,6 @@ class BodyParams:
     toe : float
         Extent of the foot in front of the ankle, along the foot [m], > l0.
         Not in the paper; 0.20 m (foot length 0.26 m, a typical adult foot).
-    mu : float
-        Static friction coefficient between foot and log [1], > 0. The paper
-        assumes no slip at all; 0.6 (rubber sole on dry wood) is used only to
-        report where that assumption stops holding, never to change dynamics.
     """
 
     r: float = 0.1
@@ -64,11 +60,10 @@ class BodyParams:
     beta0: float = -math.pi / 6
     heel: float = 0.06
     toe: float = 0.20
-    mu: float = 0.6
 
     def __post_init__(self) -> None:
         check_fields(self, *(f.name for f in fields(self)), bound="any")
-        check_fields(self, "r", "l0", "l1", "l2", "m0", "m1", "m2", "g", "mu")
+        check_fields(self, "r", "l0", "l1", "l2", "m0", "m1", "m2", "g")
         if not -math.pi / 2 < self.beta0 < math.pi / 2:
             raise ValueError(f"BodyParams.beta0 = {self.beta0!r}: must lie in (-pi/2, pi/2)")
         if self.heel < 0:

@@ -4,7 +4,10 @@ Every function takes the results DataFrame (and what statistics.py computed
 from it), draws with matplotlib's object API (``Figure``, no pyplot, so no
 display and no global state), and writes ``path`` with its suffix replaced
 by ``.png`` and ``.svg``, atomically. Success rates carry Wilson 95 %
-intervals as error bars. COM_x is drawn in cm, forces in N, times in s.
+intervals as error bars and are of ``statistics.success_column`` unless a
+``success`` column is named: the verdict ``success`` (stabilized and valid)
+where the table has it, else ``stabilized`` (the paper's criterion); the
+axis says which. COM_x is drawn in cm, forces in N, times in s.
 """
 
 from __future__ import annotations
@@ -23,6 +26,8 @@ from logbalance.reports.mcap_log import atomic_output
 
 #: The paper's stabilizable initial COM_x range [m] (its Section V).
 PAPER_COM_RANGE = (-0.05, 0.096)
+#: The outcome of a run stabilized by the paper's criterion that broke a limit, by the limit broken first.
+INVALID = "stabilized but invalid ({})"
 #: Outcome categories of the IC-sweep figure, bottom to top: the simulator's fall reasons, then standing.
 OUTCOMES = (
     "error",
@@ -34,8 +39,17 @@ OUTCOMES = (
     "contact_off_foot",
     "lift_off",
     "standing, not stabilized",
+    *(INVALID.format(name) for name in st.LIMITS),
     "stabilized",
+    "valid success",
 )
+#: The axis label of each success column.
+SHARE_LABELS = {st.VALID_SUCCESS: "valid success", st.PAPER_CRITERION: "stabilized (paper's criterion)"}
+
+
+def share_label(column: str) -> str:
+    """What a share of the success column ``column`` is called on an axis, e.g. "valid success"."""
+    return SHARE_LABELS.get(column, column)
 
 
 def save(fig: Figure, path: str | os.PathLike) -> tuple[Path, Path]:
@@ -50,9 +64,9 @@ def save(fig: Figure, path: str | os.PathLike) -> tuple[Path, Path]:
     return written[0], written[1]
 
 
-def _rate_axes(ax, xlabel: str) -> None:
+def _rate_axes(ax, xlabel: str, column: str) -> None:
     ax.set_ylim(-0.03, 1.1)  # room above 1 for the bins' n labels
-    ax.set_ylabel("stabilized [share]")
+    ax.set_ylabel(f"{share_label(column)} [share]")
     ax.set_xlabel(xlabel)
     ax.grid(True, lw=0.4, alpha=0.5)
 
@@ -71,6 +85,7 @@ def plot_binned_success(
     xlabel: str,
     bins: int = 8,
     fit: st.LogisticFit | None = None,
+    success: str | None = None,
 ) -> tuple[Path, Path]:
     """Success against a scalar, in equal-width bins with Wilson 95 % intervals and each bin's n.
 
@@ -87,14 +102,18 @@ def plot_binned_success(
     bins : int
         Number of bins.
     fit : LogisticFit, optional
-        A logistic fit against x, drawn as a curve over the bins' range.
+        A logistic fit against x, drawn as a curve over the bins' range; its
+        50 % point is named only where it has one (``LogisticFit.x50``).
+    success : str, optional
+        The boolean success column; default ``statistics.success_column(df)``.
 
     Returns
     -------
     (Path, Path)
         The PNG and the SVG.
     """
-    table = st.binned_success(df, x, bins)
+    success = st.success_column(df, success)
+    table = st.binned_success(df, x, bins, success=success)
     fig = Figure(figsize=(6.0, 4.0), layout="constrained")
     ax = fig.subplots()
     _errorbars(ax, table, table["center"].to_numpy(float), label="binned, Wilson 95 %")
@@ -110,17 +129,32 @@ def plot_binned_success(
         )
     if fit is not None:
         grid = np.linspace(table["low"].min(), table["high"].max(), 200)
-        note = ", separated" if fit.separated else ""
-        unit = re.search(r"\[([^\]]*)\]\s*$", xlabel)  # the unit of x, from "name [unit]"
-        at = f"{fit.x50:.3g}" + (f" {unit.group(1)}" if unit else "")
-        ax.plot(grid, fit.predict(grid), "-", color="tab:red", label=f"logistic fit, 50 % at {at}{note}")
-    _rate_axes(ax, xlabel)
+        ax.plot(grid, fit.predict(grid), "-", color="tab:red", label=fit_label(fit, xlabel))
+    _rate_axes(ax, xlabel, success)
     ax.legend(fontsize="small", loc="best")
     return save(fig, path)
 
 
+def fit_label(fit: st.LogisticFit, xlabel: str) -> str:
+    """The legend of a logistic fit against x whose axis label ``xlabel`` ends in "[unit]".
+
+    Names the 50 % point only where ``fit.x50`` is finite; says "Firth" for a
+    penalized fit and "separated" where the outcomes are.
+    """
+    kind = "logistic fit" + (" (Firth)" if fit.method == "firth" else "")
+    note = ", separated" if fit.separated else ""
+    if not np.isfinite(fit.x50):
+        return f"{kind}{note}, no 50 % point in the data"
+    unit = re.search(r"\[([^\]]*)\]\s*$", xlabel)  # the unit of x, from "name [unit]"
+    return f"{kind}, 50 % at {fit.x50:.3g}" + (f" {unit.group(1)}" if unit else "") + note
+
+
 def plot_success_vs_kick(
-    df: pd.DataFrame, path: str | os.PathLike, bins: int = 8, fit: st.LogisticFit | None = None
+    df: pd.DataFrame,
+    path: str | os.PathLike,
+    bins: int = 8,
+    fit: st.LogisticFit | None = None,
+    success: str | None = None,
 ) -> tuple[Path, Path]:
     """Success against the peak kick magnitude max_k |kick<k>_F_x| [N], binned, with the logistic fit.
 
@@ -134,6 +168,8 @@ def plot_success_vs_kick(
         Equal-width bins over the peak magnitudes.
     fit : LogisticFit, optional
         Of success against the peak magnitude [N]; drawn when given.
+    success : str, optional
+        The boolean success column; default ``statistics.success_column(df)``.
 
     Returns
     -------
@@ -141,10 +177,12 @@ def plot_success_vs_kick(
         The PNG and the SVG.
     """
     magnitude = st.peak_kick(df)["magnitude"]
-    return plot_binned_success(df, magnitude, path, "peak kick magnitude max |F_x| [N]", bins, fit)
+    return plot_binned_success(df, magnitude, path, "peak kick magnitude max |F_x| [N]", bins, fit, success)
 
 
-def plot_success_vs_kick_time(df: pd.DataFrame, path: str | os.PathLike, bins: int = 8) -> tuple[Path, Path]:
+def plot_success_vs_kick_time(
+    df: pd.DataFrame, path: str | os.PathLike, bins: int = 8, success: str | None = None
+) -> tuple[Path, Path]:
     """Success against the start time [s] of each run's largest kick (kick<k>_t of the largest |F_x|).
 
     Parameters
@@ -155,6 +193,8 @@ def plot_success_vs_kick_time(df: pd.DataFrame, path: str | os.PathLike, bins: i
         Where to save; the suffix becomes .png and .svg.
     bins : int
         Equal-width bins over the start times.
+    success : str, optional
+        The boolean success column; default ``statistics.success_column(df)``.
 
     Returns
     -------
@@ -162,12 +202,12 @@ def plot_success_vs_kick_time(df: pd.DataFrame, path: str | os.PathLike, bins: i
         The PNG and the SVG.
     """
     time = st.peak_kick(df)["time"]
-    return plot_binned_success(df, time, path, "start of the largest kick [s]", bins)
+    return plot_binned_success(df, time, path, "start of the largest kick [s]", bins, success=success)
 
 
-def _rates_by(df: pd.DataFrame, columns: Sequence[str]) -> pd.DataFrame:
+def _rates_by(df: pd.DataFrame, columns: Sequence[str], success: str) -> pd.DataFrame:
     rows = st.usable(df)
-    ok = st.success_mask(rows)
+    ok = st.success_mask(rows, success)
     records = []
     for key, group in ok.groupby([rows[c] for c in columns], sort=True, dropna=False):
         key = key if isinstance(key, tuple) else (key,)
@@ -184,7 +224,9 @@ def _rates_by(df: pd.DataFrame, columns: Sequence[str]) -> pd.DataFrame:
     return pd.DataFrame.from_records(records)
 
 
-def plot_sweep(df: pd.DataFrame, columns: Sequence[str], path: str | os.PathLike) -> tuple[Path, Path]:
+def plot_sweep(
+    df: pd.DataFrame, columns: Sequence[str], path: str | os.PathLike, success: str | None = None
+) -> tuple[Path, Path]:
     """Success against one swept column (rate with intervals) or two (a heat map, rate and n per cell).
 
     Parameters
@@ -196,6 +238,8 @@ def plot_sweep(df: pd.DataFrame, columns: Sequence[str], path: str | os.PathLike
         the first is the heat map's x axis.
     path : path-like
         Where to save; the suffix becomes .png and .svg.
+    success : str, optional
+        The boolean success column; default ``statistics.success_column(df)``.
 
     Returns
     -------
@@ -205,7 +249,8 @@ def plot_sweep(df: pd.DataFrame, columns: Sequence[str], path: str | os.PathLike
     columns = list(columns)
     if len(columns) not in (1, 2):
         raise ValueError(f"plot_sweep: one or two swept columns, got {columns}")
-    table = _rates_by(df, columns)
+    success = st.success_column(df, success)
+    table = _rates_by(df, columns, success)
     fig = Figure(figsize=(6.0, 4.2), layout="constrained")
     ax = fig.subplots()
     if len(columns) == 1:
@@ -218,7 +263,7 @@ def plot_sweep(df: pd.DataFrame, columns: Sequence[str], path: str | os.PathLike
         else:
             ax.set_xticks(x, [str(v) for v in table[c]], rotation=20)
             ax.set_xlim(-0.5, len(x) - 0.5)
-        _rate_axes(ax, c)
+        _rate_axes(ax, c, success)
         return save(fig, path)
     cx, cy = columns
     grid = table.pivot(index=cy, columns=cx, values="rate")
@@ -245,17 +290,32 @@ def plot_sweep(df: pd.DataFrame, columns: Sequence[str], path: str | os.PathLike
                 )
     ax.set_xlabel(cx)
     ax.set_ylabel(cy)
-    fig.colorbar(image, ax=ax, label="stabilized [share]")
+    fig.colorbar(image, ax=ax, label=f"{share_label(success)} [share]")
     return save(fig, path)
 
 
 def outcome(df: pd.DataFrame) -> pd.Series:
-    """Per row of df: "stabilized", "standing, not stabilized", or its fall reason (one of OUTCOMES)."""
-    ok = st.success_mask(df)
+    """Per row of df its outcome, one of OUTCOMES.
+
+    With the validity verdict (a ``success`` column): "valid success", or
+    for a run stabilized by the paper's criterion that broke a limit
+    "stabilized but invalid (<limit broken first>)". Without it:
+    "stabilized". Otherwise "standing, not stabilized" or the fall reason.
+    """
+    stabilized = st.success_mask(df, st.PAPER_CRITERION)
     reason = df["fall_reason"].fillna("").astype(str)
-    return pd.Series(
-        np.where(ok, "stabilized", np.where(reason == "", "standing, not stabilized", reason)), index=df.index
-    )
+    kind = np.where(stabilized, "stabilized", np.where(reason == "", "standing, not stabilized", reason))
+    if st.has_verdict(df):
+        first = (
+            df["first_violation"].fillna("").astype(str)
+            if "first_violation" in df
+            else pd.Series("", index=df.index)
+        )
+        invalid = first.where(first != "", "unnamed").map(INVALID.format)
+        kind = np.where(
+            st.success_mask(df, st.VALID_SUCCESS), "valid success", np.where(stabilized, invalid, kind)
+        )
+    return pd.Series(kind, index=df.index)
 
 
 def plot_ic_sweep(
@@ -273,6 +333,7 @@ def plot_ic_sweep(
         Where to save; the suffix becomes .png and .svg.
     found : StabilizableRange, optional
         Its edges are drawn as solid lines; the paper's [-5, 9.6] cm always dashed.
+        The outcomes are those of ``outcome``.
 
     Returns
     -------
@@ -285,10 +346,15 @@ def plot_ic_sweep(
     x = 100 * df[column].to_numpy(float)
     fig = Figure(figsize=(7.0, 1.6 + 0.35 * len(present)), layout="constrained")
     ax = fig.subplots()
-    colors = {"stabilized": "tab:green", "standing, not stabilized": "tab:orange"}
+    colors = {
+        "stabilized": "tab:green",
+        "valid success": "tab:green",
+        "standing, not stabilized": "tab:orange",
+    }
     for k in present:
         mine = (kinds == k).to_numpy()
-        ax.plot(x[mine], np.full(mine.sum(), level[k]), "o", ms=5, color=colors.get(k, "tab:red"), label=None)
+        color = colors.get(k, "tab:purple" if k.startswith(INVALID.split("(")[0]) else "tab:red")
+        ax.plot(x[mine], np.full(mine.sum(), level[k]), "o", ms=5, color=color, label=None)
     for edge in PAPER_COM_RANGE:
         ax.axvline(100 * edge, ls="--", color="black", lw=1.0)
     ax.plot([], [], ls="--", color="black", label="paper [-5, 9.6] cm")

@@ -5,10 +5,15 @@ metric columns of ``logbalance.systems.simulation.BatchSimulator.run`` and
 the swept columns named by dotted spec path). Nothing here simulates or
 recomputes physics: every number is read or counted from the table.
 
-Conventions: a success is a row whose ``stabilized`` column is true; rows the
-harness could not run (``fall_reason == "error"``) are outcomes of no
-physics and are left out of every rate (``usable``). Intervals are Wilson
-score intervals, 95 % by default. Lengths in m, torques in N m, times in s.
+Conventions: a success is a row whose success column is true. By default
+that column is ``success`` (stabilized by the paper's criterion and valid:
+within the contact's and the body's limits at every control sample, as the
+simulator judged it) where the table has one, and ``stabilized`` (the
+paper's criterion alone) for tables from before the validity verdict
+(``success_column``). Rows the harness could not run (``fall_reason ==
+"error"``) are outcomes of no physics and are left out of every rate
+(``usable``). Intervals are Wilson score intervals, 95 % by default. Lengths
+in m, torques in N m, forces in N, times in s.
 """
 
 from __future__ import annotations
@@ -18,12 +23,27 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy import optimize, stats
+from scipy import special, stats
 
 from logbalance.plants.human_limits import HUMAN, TorqueLimits
 
 #: The harness's fall_reason for a scenario that raised instead of running.
 ERROR_REASON = "error"
+#: The simulator's verdict: stabilized by the paper's criterion and valid (within every limit).
+VALID_SUCCESS = "success"
+#: The paper's criterion alone: no contact or torque limit checked.
+PAPER_CRITERION = "stabilized"
+#: The limits of the validity verdict, as the results' first_violation names them.
+LIMITS = ("friction", "normal_force", "contact_on_foot", "tau1", "tau2", "joint_range")
+#: Unit of each limit's margin column margin_<limit>.
+MARGIN_UNITS = {
+    "friction": "N",
+    "normal_force": "N",
+    "contact_on_foot": "m",
+    "tau1": "N m",
+    "tau2": "N m",
+    "joint_range": "rad",
+}
 _KICK_FORCE = re.compile(r"^kick(\d+)_F_x$")
 #: The raw columns criterion_sensitivity re-applies the criterion from.
 CRITERION_COLUMNS = (
@@ -77,10 +97,12 @@ class Proportion:
 def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> Proportion:
     """Wilson score interval of a binomial proportion.
 
-    (p + z^2/2n +- z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n), with z the
-    normal quantile of (1 + confidence)/2. Unlike p +- z sqrt(p(1-p)/n) it
-    stays inside [0, 1] and keeps its coverage near 0 and 1 successes, which
-    is where a stabilizable range's edges and strong kicks put a study.
+    The bounds are scipy's ``binomtest(k, n).proportion_ci(method="wilson")``:
+    the p where the score test (k/n - p)^2 = z^2 p (1 - p) / n is at its
+    critical value, z the normal quantile of (1 + confidence)/2. Unlike
+    p +- z sqrt(p(1-p)/n) it stays inside [0, 1] and keeps its coverage near
+    0 and n successes, which is where a stabilizable range's edges and strong
+    kicks put a study.
 
     Parameters
     ----------
@@ -92,6 +114,7 @@ def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> Pr
     Returns
     -------
     Proportion
+        [0, 1] as the interval when trials = 0.
     """
     k, n = int(successes), int(trials)
     if n < 0 or not 0 <= k <= n:
@@ -100,13 +123,10 @@ def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> Pr
         raise ValueError(f"wilson_interval: confidence = {confidence!r} must lie in (0, 1)")
     if n == 0:
         return Proportion(0, 0, float("nan"), 0.0, 1.0, confidence)
-    z = float(stats.norm.ppf(0.5 + confidence / 2))
+    ci = stats.binomtest(k, n).proportion_ci(confidence_level=confidence, method="wilson")
     p = k / n
-    denominator = 1 + z * z / n
-    center = (p + z * z / (2 * n)) / denominator
-    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denominator
     # Clip rounding only: the exact interval contains p, and is [0, .] at k = 0 and [., 1] at k = n.
-    return Proportion(k, n, p, min(p, max(0.0, center - half)), max(p, min(1.0, center + half)), confidence)
+    return Proportion(k, n, p, min(p, max(0.0, float(ci.low))), max(p, min(1.0, float(ci.high))), confidence)
 
 
 def usable(df: pd.DataFrame) -> pd.DataFrame:
@@ -116,15 +136,35 @@ def usable(df: pd.DataFrame) -> pd.DataFrame:
     return df[df["fall_reason"].astype(str) != ERROR_REASON]
 
 
-def success_mask(df: pd.DataFrame, column: str = "stabilized") -> pd.Series:
-    """Boolean success per row of df from its ``column``; a missing value counts as no success."""
+def has_verdict(df: pd.DataFrame) -> bool:
+    """Whether the results table df carries the validity verdict (a ``success`` column)."""
+    return VALID_SUCCESS in df
+
+
+def success_column(df: pd.DataFrame, column: str | None = None) -> str:
+    """The success column to judge df by: ``column`` if given, else "success" where df has it, else
+    "stabilized" (a table from before the validity verdict)."""
+    if column is not None:
+        return column
+    return VALID_SUCCESS if has_verdict(df) else PAPER_CRITERION
+
+
+def success_mask(df: pd.DataFrame, column: str | None = None) -> pd.Series:
+    """Boolean success per row of df from its ``column`` (default ``success_column(df)``).
+
+    A missing value counts as no success.
+    """
+    column = success_column(df, column)
     if column not in df:
         raise KeyError(f"the results table has no column {column!r}")
     return df[column].astype("boolean").fillna(False).astype(bool)
 
 
-def success_rate(df: pd.DataFrame, column: str = "stabilized", confidence: float = 0.95) -> Proportion:
-    """Wilson interval at ``confidence`` of the success rate (boolean ``column``) over df's usable rows."""
+def success_rate(df: pd.DataFrame, column: str | None = None, confidence: float = 0.95) -> Proportion:
+    """Wilson interval at ``confidence`` of the success rate over df's usable rows.
+
+    ``column`` is the boolean success column, default ``success_column(df)``.
+    """
     rows = usable(df)
     return wilson_interval(int(success_mask(rows, column).sum()), len(rows), confidence)
 
@@ -148,7 +188,7 @@ def binned_success(
     df: pd.DataFrame,
     column: str | pd.Series,
     bins: int | np.ndarray = 8,
-    success: str = "stabilized",
+    success: str | None = None,
     confidence: float = 0.95,
 ) -> pd.DataFrame:
     """Success rate against a scalar, in bins, each with its Wilson interval.
@@ -161,8 +201,8 @@ def binned_success(
         The scalar, a column name or a Series aligned with df (e.g. the peak kick force).
     bins : int or array
         Number of equal-width bins over the finite values, or the bin edges.
-    success : str
-        The boolean success column.
+    success : str, optional
+        The boolean success column; default ``success_column(df)``.
     confidence : float
         Of the Wilson intervals.
 
@@ -206,9 +246,13 @@ def binned_success(
     return pd.DataFrame.from_records(records)
 
 
+#: Methods of logistic_fit: maximum likelihood, Firth's penalized likelihood, or Firth only under separation.
+FIT_METHODS = ("ml", "firth", "auto")
+
+
 @dataclass(frozen=True)
 class LogisticFit:
-    """P(success | x) = 1 / (1 + exp(-(intercept + slope x))), fitted by maximum likelihood.
+    """P(success | x) = 1 / (1 + exp(-(intercept + slope x))), fitted to observed outcomes.
 
     Attributes
     ----------
@@ -217,18 +261,26 @@ class LogisticFit:
     slope : float
         [1 / unit of x].
     intercept_se, slope_se : float
-        Standard errors from the inverse observed information; inf where the
-        data are separated (the maximum lies at infinity).
+        Standard errors from the inverse Fisher information at the estimate;
+        inf for a maximum-likelihood fit of separated data (the maximum lies at
+        infinity).
     x50 : float
         -intercept / slope: where the fitted success rate is 50 % [unit of x].
+        NaN where the outcomes are all equal, where a maximum-likelihood fit
+        has separated data, and where the crossing lies outside the observed
+        range of x (an extrapolation the data do not support).
     n : int
         Observations used.
     log_likelihood : float
-        At the fit.
+        The Bernoulli log-likelihood at the estimate (without the penalty).
     separated : bool
         True where one value of x splits successes from failures (or all
-        outcomes are equal): the likelihood has no finite maximum, and the
-        coefficients are only where the optimizer stopped.
+        outcomes are equal): the likelihood has no finite maximum.
+    method : str
+        "ml" (maximum likelihood) or "firth" (Firth's penalized likelihood,
+        finite under separation).
+    successes : int
+        Observations with y true.
     """
 
     intercept: float
@@ -239,10 +291,17 @@ class LogisticFit:
     n: int
     log_likelihood: float
     separated: bool
+    method: str = "ml"
+    successes: int = -1
+
+    @property
+    def all_equal(self) -> bool:
+        """Whether every observation had the same outcome (no 50 % point to find)."""
+        return self.successes in (0, self.n)
 
     def predict(self, x: np.ndarray) -> np.ndarray:
         """Fitted success probability [1] at x."""
-        return 1.0 / (1.0 + np.exp(-(self.intercept + self.slope * np.asarray(x, dtype=float))))
+        return special.expit(self.intercept + self.slope * np.asarray(x, dtype=float))
 
 
 def _separated(x: np.ndarray, y: np.ndarray) -> bool:
@@ -252,11 +311,65 @@ def _separated(x: np.ndarray, y: np.ndarray) -> bool:
     return bool(ones.max() <= zeros.min() or zeros.max() <= ones.min())
 
 
-def logistic_fit(x: np.ndarray, y: np.ndarray) -> LogisticFit:
-    """Fit success y (bool) against a scalar x by maximizing the Bernoulli log-likelihood.
+def _information(design: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(p, Fisher information X^T W X) of the logistic model at coefficients b."""
+    p = special.expit(design @ b)
+    return p, design.T @ (design * (p * (1 - p))[:, None])
 
-    The fit runs on x standardized to mean 0 and unit spread, so one
-    optimizer tolerance suits x in N or in m, and is mapped back.
+
+def _objective(design: np.ndarray, target: np.ndarray, b: np.ndarray, firth: bool) -> float:
+    """The log-likelihood at b, plus Firth's 0.5 log det I(b) when ``firth``."""
+    eta = design @ b
+    # y eta - log(1 + e^eta), with logaddexp so that large |eta| does not overflow.
+    value = float(np.sum(target * eta - np.logaddexp(0.0, eta)))
+    if firth:
+        sign, logdet = np.linalg.slogdet(_information(design, b)[1])
+        value += 0.5 * logdet if sign > 0 else -np.inf
+    return value
+
+
+def _newton(design: np.ndarray, target: np.ndarray, firth: bool, max_iter: int = 200) -> np.ndarray:
+    """Maximize the (penalized) log-likelihood by Newton steps with step halving.
+
+    Firth's modified score is X^T (y - p + h (1/2 - p)), h the leverages
+    (diagonal of W^1/2 X I^-1 X^T W^1/2); without the penalty h = 0.
+    """
+    b = np.zeros(design.shape[1])
+    current = _objective(design, target, b, firth)
+    for _ in range(max_iter):
+        p, info = _information(design, b)
+        try:
+            inverse = np.linalg.inv(info)
+        except np.linalg.LinAlgError:
+            break
+        residual = target - p
+        if firth:
+            leverage = p * (1 - p) * np.einsum("ij,jk,ik->i", design, inverse, design)
+            residual = residual + leverage * (0.5 - p)
+        step = inverse @ (design.T @ residual)
+        # At most 5 per coefficient (on standardized x) per iteration, as logistf does.
+        step *= min(1.0, 5.0 / max(float(np.max(np.abs(step))), 1e-300))
+        t = 1.0
+        while (trial := _objective(design, target, b + t * step, firth)) < current - 1e-12:
+            t /= 2
+            if t < 1e-10:  # no step improves: at the maximum to rounding
+                return b
+        b, current = b + t * step, trial
+        if np.max(np.abs(t * step)) < 1e-10:
+            break
+    return b
+
+
+def logistic_fit(x: np.ndarray, y: np.ndarray, *, method: str = "auto") -> LogisticFit:
+    """Fit success y (bool) against a scalar x.
+
+    Maximum likelihood has no finite estimate when the outcomes are separated
+    (all equal, or split by one value of x). Firth's penalized likelihood,
+    log L(b) + 0.5 log det I(b) (the Jeffreys prior), always has one and
+    differs from maximum likelihood by O(1/n) otherwise. The fit runs on x
+    standardized to mean 0 and unit spread, so one tolerance suits x in N or
+    in m; the penalized estimate is equivariant under that change and is
+    mapped back.
 
     Parameters
     ----------
@@ -264,50 +377,52 @@ def logistic_fit(x: np.ndarray, y: np.ndarray) -> LogisticFit:
         The scalar (finite values only are used with their y).
     y : array of bool
         Success per observation.
+    method : str
+        One of FIT_METHODS: "ml", "firth", or "auto" (Firth where the data
+        are separated, maximum likelihood otherwise).
 
     Returns
     -------
     LogisticFit
     """
+    if method not in FIT_METHODS:
+        raise ValueError(f"logistic_fit: method = {method!r} must be one of {FIT_METHODS}")
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=bool)
     keep = np.isfinite(x)
     x, y = x[keep], y[keep]
     if x.size < 2 or np.ptp(x) == 0:
         raise ValueError(f"logistic_fit: need at least two distinct x values, got {np.unique(x).size}")
-    mean, scale = float(x.mean()), float(x.std())
-    u = (x - mean) / scale
-    design = np.column_stack([np.ones_like(u), u])
-    target = y.astype(float)
-
-    def negative_log_likelihood(b: np.ndarray) -> tuple[float, np.ndarray]:
-        eta = design @ b
-        # log(1 + e^eta) - y eta, written with logaddexp so that large |eta| does not overflow.
-        value = float(np.sum(np.logaddexp(0.0, eta) - target * eta))
-        return value, design.T @ (1.0 / (1.0 + np.exp(-eta)) - target)
-
-    result = optimize.minimize(negative_log_likelihood, np.zeros(2), jac=True, method="BFGS")
-    b0, b1 = result.x
-    p = 1.0 / (1.0 + np.exp(-(design @ result.x)))
-    information = design.T @ (design * (p * (1 - p))[:, None])
     separated = _separated(x, y)
+    firth = method == "firth" or (method == "auto" and separated)
+    mean, scale = float(x.mean()), float(x.std())
+    design = np.column_stack([np.ones_like(x), (x - mean) / scale])
+    target = y.astype(float)
+    b = _newton(design, target, firth)
+    information = _information(design, b)[1]
     try:
-        cov_u = np.linalg.inv(information) if not separated else np.full((2, 2), np.inf)
+        cov_u = np.linalg.inv(information) if (firth or not separated) else np.full((2, 2), np.inf)
     except np.linalg.LinAlgError:
         cov_u = np.full((2, 2), np.inf)
     # Back to x: eta = b0 + b1 (x - mean)/scale = (b0 - b1 mean/scale) + (b1/scale) x.
+    b0, b1 = b
     slope, intercept = b1 / scale, b0 - b1 * mean / scale
     jac = np.array([[1.0, -mean / scale], [0.0, 1.0 / scale]])
     cov = jac @ cov_u @ jac.T if np.all(np.isfinite(cov_u)) else np.full((2, 2), np.inf)
+    successes = int(y.sum())
+    x50 = float(-intercept / slope) if slope != 0 else float("nan")
+    supported = 0 < successes < x.size and (firth or not separated) and x.min() <= x50 <= x.max()
     return LogisticFit(
         intercept=float(intercept),
         slope=float(slope),
         intercept_se=float(np.sqrt(cov[0, 0])),
         slope_se=float(np.sqrt(cov[1, 1])),
-        x50=float(-intercept / slope) if slope != 0 else float("nan"),
+        x50=x50 if supported else float("nan"),
         n=int(x.size),
-        log_likelihood=float(-result.fun),
+        log_likelihood=_objective(design, target, b, firth=False),
         separated=separated,
+        method="firth" if firth else "ml",
+        successes=successes,
     )
 
 
@@ -359,7 +474,7 @@ def stabilizable_range(
     df: pd.DataFrame,
     column: str,
     *,
-    success: str = "stabilized",
+    success: str | None = None,
     zero: float = 0.0,
     min_rate: float = 1.0,
 ) -> StabilizableRange:
@@ -378,8 +493,8 @@ def stabilizable_range(
         Rows of one sweep (one other-parameter combination).
     column : str
         The swept scalar.
-    success : str
-        The boolean success column.
+    success : str, optional
+        The boolean success column; default ``success_column(df)``.
     zero : float
         The equilibrium value of the column (0 for COM_x).
     min_rate : float
@@ -442,7 +557,9 @@ def criterion_sensitivity(
     beta_band if given) and, where convergence is required, either
     late_max_com_x < early_max_com_x or late_max_com_x <= ``settled`` (the
     simulator's rule; its default settled is 1e-3 m). The first row is the
-    table's own ``stabilized`` column, as run.
+    table's own ``stabilized`` column, as run; where the table has the
+    validity verdict, the second is its ``success`` column (stabilized and
+    valid). The re-applied rows are the paper's criterion: no limit checked.
 
     Parameters
     ----------
@@ -484,7 +601,9 @@ def criterion_sensitivity(
             }
         )
 
-    record("as run (stabilized column)", None, None, success_mask(rows))
+    record("as run (stabilized column)", None, None, success_mask(rows, PAPER_CRITERION))
+    if has_verdict(rows):
+        record("as run, and valid (success column)", None, None, success_mask(rows, VALID_SUCCESS))
     # A fallen run's window columns hold zeros (the monitor stops accumulating at the fall),
     # so the band alone would pass it: the criterion must start from "did not fall".
     standing = ~rows["fallen"].astype("boolean").fillna(True).astype(bool) & (rows["final_case"] == 1)
@@ -503,7 +622,8 @@ def assumption_checks(
 ) -> pd.DataFrame:
     """Where the model's assumptions stop holding: share of runs per check, with intervals.
 
-    Checks (each over the usable runs, and counted again among the stabilized):
+    Checks from the peak columns (each over the usable runs, and counted
+    again among the runs stabilized by the paper's criterion, ``stabilized``):
 
     - friction: peak_friction_demand = max |F_t|/F_n > mu (the model assumes no slip);
     - lift-off: fall_reason == "lift_off" or min_F_n <= 0 [N] (the log must push);
@@ -522,8 +642,8 @@ def assumption_checks(
     Parameters
     ----------
     mu : float or Series
-        Friction coefficient [1]: the study's body.mu, or a Series aligned
-        with df where body.mu is swept.
+        Friction coefficient [1]: the study's validity.mu, or a Series aligned
+        with df where it is swept.
     limits : TorqueLimits
         Joint-torque limits [N m]; default ``human_limits.HUMAN`` (both legs).
     confidence : float
@@ -535,9 +655,9 @@ def assumption_checks(
         Columns check, threshold, runs, share, share_low, share_high, stabilized_runs.
     """
     rows = usable(df)
-    ok = success_mask(rows)
+    ok = success_mask(rows, PAPER_CRITERION)
     if isinstance(mu, pd.Series):
-        mu, mu_text = mu.loc[rows.index].astype(float), "body.mu (per run)"
+        mu, mu_text = mu.loc[rows.index].astype(float), "mu (per run)"
     else:
         mu_text = f"{mu:g}"
     reason = rows["fall_reason"].astype(str) if "fall_reason" in rows else pd.Series("", index=rows.index)
@@ -586,6 +706,111 @@ def assumption_checks(
                 "share_low": p.low,
                 "share_high": p.high,
                 "stabilized_runs": int((mask & ok).sum()),
+            }
+        )
+    return pd.DataFrame.from_records(records)
+
+
+def violation_counts(df: pd.DataFrame) -> pd.DataFrame:
+    """The invalid runs of df by the first limit they violated (the verdict's first_violation).
+
+    Parameters
+    ----------
+    df : DataFrame
+        Results with the verdict's columns valid, first_violation and
+        first_violation_time [s] (usable rows are taken). A run counts as
+        invalid where ``valid`` is false or missing.
+
+    Returns
+    -------
+    DataFrame
+        One row per limit of LIMITS, then any other name found ("unnamed" for
+        an invalid run without one): limit, runs, share (of the invalid runs
+        [1]), stabilized (of them, stabilized by the paper's criterion),
+        time_median and time_max (first_violation_time [s]; NaN if none).
+    """
+    rows = usable(df)
+    invalid = rows[~success_mask(rows, "valid")]
+    names = (
+        invalid["first_violation"].fillna("").astype(str).replace("", "unnamed")
+        if "first_violation" in invalid
+        else pd.Series("unnamed", index=invalid.index)
+    )
+    times = (
+        invalid["first_violation_time"].astype(float)
+        if "first_violation_time" in invalid
+        else pd.Series(np.nan, index=invalid.index)
+    )
+    stabilized = (
+        success_mask(invalid, PAPER_CRITERION)
+        if PAPER_CRITERION in invalid
+        else pd.Series(False, index=invalid.index)
+    )
+    records = []
+    for name in (*LIMITS, *sorted(set(names) - set(LIMITS))):
+        mine = (names == name).to_numpy()
+        t = times[mine].to_numpy(float)
+        t = t[np.isfinite(t)]
+        records.append(
+            {
+                "limit": name,
+                "runs": int(mine.sum()),
+                "share": mine.sum() / len(invalid) if len(invalid) else float("nan"),
+                "stabilized": int(stabilized[mine].sum()),
+                "time_median": float(np.median(t)) if t.size else float("nan"),
+                "time_max": float(t.max()) if t.size else float("nan"),
+            }
+        )
+    return pd.DataFrame.from_records(records)
+
+
+def _quantile(v: np.ndarray, q: float) -> float:
+    if not v.size:
+        return float("nan")
+    return float(np.quantile(v, q, method="linear" if np.isfinite(v).all() else "inverted_cdf"))
+
+
+def margin_summary(df: pd.DataFrame, quantile: float = 0.05) -> pd.DataFrame:
+    """The distribution over runs of each limit's worst margin (columns margin_<limit>).
+
+    A margin is positive inside its limit and negative outside; +inf marks a
+    limit not checked (left out), -inf a non-finite state (counted as
+    violated). Quantiles interpolate linearly, except where a -inf is among
+    the values: then they are order statistics (no interpolation to NaN).
+
+    Parameters
+    ----------
+    df : DataFrame
+        Results (usable rows are taken); limits whose column is absent are left out.
+    quantile : float
+        The lower quantile to give beside the median, in (0, 1); 0.05 is the 5th percentile.
+
+    Returns
+    -------
+    DataFrame
+        One row per margin column present, in LIMITS order: limit, column,
+        unit (MARGIN_UNITS), n (runs with a checked, non-NaN margin), median,
+        q (the ``quantile``), min, violated (runs with margin < 0).
+    """
+    rows = usable(df)
+    records = []
+    for name in LIMITS:
+        column = f"margin_{name}"
+        if column not in rows:
+            continue
+        v = rows[column].to_numpy(float)
+        v = v[~np.isnan(v) & (v != np.inf)]
+        has = v.size > 0
+        records.append(
+            {
+                "limit": name,
+                "column": column,
+                "unit": MARGIN_UNITS[name],
+                "n": int(v.size),
+                "median": _quantile(v, 0.5),
+                "q": _quantile(v, quantile),
+                "min": float(v.min()) if has else float("nan"),
+                "violated": int((v < 0).sum()),
             }
         )
     return pd.DataFrame.from_records(records)

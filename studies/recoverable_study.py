@@ -103,6 +103,7 @@ def run_recoverable_chunk(spec: StudySpec, chunk: Chunk) -> ChunkResult:
                 body=p.body,
                 limits=rs.limits,
                 ranges=p.criteria.joint_ranges or JointRanges(),
+                mu=p.validity.mu,
                 horizon=rs.recovery_time,
                 knots=rs.knots,
                 tol=rs.tol,

@@ -159,6 +159,7 @@ def simulator_for(p: ParameterSet, batch_size: int, max_kicks: int) -> tuple[Bat
                 horizon=p.horizon,
                 max_kicks=max_kicks,
                 criteria=p.criteria,
+                validity=p.validity,
                 integrator=p.integrator,
                 stabilization=p.stabilization,
                 muscles=p.muscles,

@@ -72,10 +72,10 @@ import numpy as np
 
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
-from logbalance.plants.human_limits import HUMAN, HUMAN_PER_LEG, TorqueLimits
-from logbalance.plants.muscle_geometry import torque_capacity
-from logbalance.plants.muscle_params import MuscleParams
+from logbalance.plants.human_limits import TorqueLimits
+from logbalance.plants.limit_presets import TORQUE_LIMIT_PRESETS
 from logbalance.plants.validation import check_choice
+from logbalance.plants.validity import ValidityLimits
 from logbalance.studies.recoverable_study import RecoverableSetParams
 from logbalance.studies.scenarios import (
     DISTRIBUTIONS,
@@ -96,15 +96,8 @@ from logbalance.systems.simulation import BatchSimulator, IntegratorParams, Stab
 NONE = "none"
 
 #: Named values a spec may give for a dataclass-valued field.
-PRESETS: dict[type, dict[str, Any]] = {
-    TorqueLimits: {
-        "human": HUMAN,
-        "human_per_leg": HUMAN_PER_LEG,
-        "human_2x": HUMAN.scaled(2.0),
-        # What the default muscles can produce near upright (plants.muscle_geometry.torque_capacity).
-        "muscles": torque_capacity(BodyParams(), MuscleParams()),
-    }
-}
+#: The torque-limit sets are ``plants.limit_presets.TORQUE_LIMIT_PRESETS``.
+PRESETS: dict[type, dict[str, Any]] = {TorqueLimits: dict(TORQUE_LIMIT_PRESETS)}
 
 #: What a study computes: closed-loop simulations, or edges of the recoverable set
 #: (``studies.recoverable_study``, its ``[recoverable]`` table).
@@ -192,6 +185,7 @@ SECTIONS: dict[str, type] = {
     "controller": ControllerParams,
     "muscles": MuscleControl,
     "criteria": FallCriteria,
+    "validity": ValidityLimits,
     "integrator": IntegratorParams,
     "stabilization": StabilizationCriterion,
     "initial": InitialCondition,
@@ -201,7 +195,16 @@ SECTIONS: dict[str, type] = {
 }
 
 #: What fixes a closed-loop diagram (BatchSimulator's keywords): scenarios that share these share a simulator.
-PARAMETER_SET_KEYS = ("body", "controller", "muscles", "criteria", "integrator", "stabilization", "horizon")
+PARAMETER_SET_KEYS = (
+    "body",
+    "controller",
+    "muscles",
+    "criteria",
+    "validity",
+    "integrator",
+    "stabilization",
+    "horizon",
+)
 
 
 @dataclass(frozen=True)
@@ -212,6 +215,7 @@ class ParameterSet:
     controller: ControllerParams
     muscles: MuscleControl
     criteria: FallCriteria
+    validity: ValidityLimits
     integrator: IntegratorParams
     stabilization: StabilizationCriterion
     horizon: float

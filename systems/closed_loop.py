@@ -14,6 +14,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import HumanOnLog, check_batch_size
+from logbalance.plants.validity import ValidityLimits
 from logbalance.systems.controller_params import ControllerParams
 from logbalance.systems.design_models import LqrGains
 from logbalance.systems.disturbances import HipForceSchedule
@@ -32,6 +33,7 @@ def build_closed_loop(
     window_mid: float | None = None,
     gains: LqrGains | None = None,
     controller_diagram: Diagram | None = None,
+    validity: ValidityLimits = ValidityLimits(),
 ) -> Diagram:
     """Plant, controller, kicks and monitor for N = batch_size instances.
 
@@ -46,17 +48,21 @@ def build_closed_loop(
         Any controller with an input ``state`` and outputs ``tau``, ``case``,
         ``theta_des`` for the same batch size (e.g. the flat-ground baseline);
         default: the switched controller of ``controller``.
+    validity : ValidityLimits
+        The verdict's limits: the monitor judges every sample by them, and the
+        switched controller's safety filter keeps them.
     """
     n = check_batch_size(batch_size)
     b = DiagramBuilder()
     plant = b.AddNamedSystem("plant", HumanOnLog(body, n))
     ctrl = controller_diagram or build_switched_controller(
-        body=body, params=controller, batch_size=n, gains=gains
+        body=body, params=controller, batch_size=n, gains=gains, validity=validity
     )
     b.AddNamedSystem("controller", ctrl)
     kicks = b.AddNamedSystem("hip_kicks", HipForceSchedule(max_kicks, controller.control_period, n))
     monitor = b.AddNamedSystem(
-        "monitor", FallMonitor(body, criteria, controller.control_period, window_start, window_mid, n)
+        "monitor",
+        FallMonitor(body, criteria, controller.control_period, window_start, window_mid, n, validity),
     )
     b.Connect(plant.GetOutputPort("state"), ctrl.GetInputPort("state"))
     b.Connect(ctrl.GetOutputPort("tau"), plant.get_tau_input_port())
@@ -66,6 +72,7 @@ def build_closed_loop(
         b.Connect(plant.GetOutputPort(name), monitor.GetInputPort(name))
     for name in ("tau", "case", "theta_des"):
         b.Connect(ctrl.GetOutputPort(name), monitor.GetInputPort(name))
+    b.Connect(kicks.GetOutputPort("hip_force"), monitor.GetInputPort("hip_force"))
     for name in ("state", "com", "contact", "positions"):
         b.ExportOutput(plant.GetOutputPort(name), name)
     for name in ("tau", "case", "theta_des"):

@@ -350,6 +350,40 @@ class RangeFilterParams:
 
 
 @dataclass(frozen=True)
+class ContactFilterParams:
+    """The contact's conditions in the safety filter (systems/safety_filter.py).
+
+    The filter keeps |F_t| <= mu_c F_n and F_n >= F_min_c, with mu_c and
+    F_min_c derived from the verdict's limits (plants.validity.ValidityLimits)
+    so that the two cannot disagree: mu_c = (1 - friction_margin) mu and
+    F_min_c = min_normal_force + normal_margin. The margins cover what the
+    filter does not see: the state's motion within a control period and the
+    hip force of a kick, which the controller does not measure.
+
+    Attributes
+    ----------
+    enabled : bool
+        Keep the contact's conditions and the verdict's torque limits, first
+        in priority (before the joint ranges and the planners' commands).
+    friction_margin : float
+        [1], in [0, 1): the share of mu the filter leaves unused.
+    normal_margin : float
+        [N], >= 0: how far above the verdict's minimum the filter holds F_n.
+    """
+
+    enabled: bool = True
+    friction_margin: float = 0.15
+    normal_margin: float = 50.0
+
+    def __post_init__(self) -> None:
+        check_fields(self, "friction_margin", "normal_margin", bound="nonnegative")
+        if not self.friction_margin < 1:
+            raise ValueError(
+                f"ContactFilterParams.friction_margin = {self.friction_margin!r}: must lie in [0, 1)"
+            )
+
+
+@dataclass(frozen=True)
 class CaptureFilterParams:
     """Case 3's capture filter on the hip torque (systems/capture_filter.py).
 
@@ -423,7 +457,10 @@ class ControllerParams:
         Freeze the ankle PID's integral while that bound holds theta_des
         (an anti-windup for it). Default False.
     range_filter : RangeFilterParams
-        The joint-range safety filter before the actuators (on by default).
+        The joint-range conditions of the safety filter (on by default).
+    contact_filter : ContactFilterParams
+        The contact's conditions and the verdict's torque limits in the safety
+        filter (on by default).
     capture : CaptureFilterParams
         Case 3's capture filter on the hip torque.
     """
@@ -442,6 +479,7 @@ class ControllerParams:
     ankle_range_margin: float | None = 0.0
     ankle_hold_when_limited: bool = False
     range_filter: RangeFilterParams = field(default_factory=RangeFilterParams)
+    contact_filter: ContactFilterParams = field(default_factory=ContactFilterParams)
     capture: CaptureFilterParams = field(default_factory=CaptureFilterParams)
 
     def __post_init__(self) -> None:
@@ -468,6 +506,7 @@ class ControllerParams:
             "ankle": AnklePIDParams,
             "supervisor": SupervisorParams,
             "range_filter": RangeFilterParams,
+            "contact_filter": ContactFilterParams,
             "capture": CaptureFilterParams,
         }
         for name, expected in nested.items():

@@ -19,6 +19,14 @@ back "after about 5 seconds"): ``settle_time``, the last time |COM_x| was
 above SETTLE_BAND, and ``com_x_crossings``, how often COM_x changed sign
 between excursions beyond CROSSING_BAND (a hysteresis, so the convergence to
 0 +- 1e-12 m counts no crossings).
+
+Validity (``plants.validity``): at each sample t_k the monitor evaluates the
+margins of every limit at both ends of the period just held, (x(t_k-1),
+tau, F_hip) and (x(t_k), tau, F_hip), where tau and F_hip are the torques
+and hip force held over (t_k-1, t_k]; it keeps each limit's worst margin and
+the first time it went below zero. Between the ends the state moves for one
+period; the safety filter's own margins on friction and normal force cover
+that interior.
 """
 
 from __future__ import annotations
@@ -27,6 +35,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from logbalance.plants import dynamics
+from logbalance.plants import validity as vl
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_limits import JointRanges
 from logbalance.systems.batched import BatchedSystem, apply_gain
@@ -59,6 +69,9 @@ METRICS = (
     "prev_case",
     "case2_episode",
     "case2_longest",
+    "kicked",
+    "case2_episode_kicked",
+    "case2_longest_kicked",
     "last_entry_case1",
     "last_exit_case1",
     "peak_tau1",
@@ -81,6 +94,8 @@ METRICS = (
     "com_x_crossings",
     "com_x_sign",
     "samples",
+    *vl.MARGIN_COLUMNS,
+    *(f"first_{name}" for name in vl.LIMIT_NAMES),
 )
 M = {name: i for i, name in enumerate(METRICS)}
 #: |COM_x| [m] within which a run counts as settled, for ``settle_time``.
@@ -132,6 +147,8 @@ def _initial_metrics(n: int) -> np.ndarray:
     m[:, [M["tau1_max"], M["tau2_max"]]] = -np.inf
     m[:, M["theta_min"]] = np.inf
     m[:, M["theta_max"]] = -np.inf
+    m[:, [M[c] for c in vl.MARGIN_COLUMNS]] = np.inf
+    m[:, [M[f"first_{name}"] for name in vl.LIMIT_NAMES]] = np.nan
     return m
 
 
@@ -156,9 +173,12 @@ def fall_reason(x: np.ndarray, contact: np.ndarray, body: BodyParams, criteria: 
 
 
 class FallMonitor(BatchedSystem):
-    """Inputs ``state``, ``contact``, ``com``, ``tau``, ``case``, ``theta_des``; output ``frozen``.
+    """Inputs ``state``, ``contact``, ``com``, ``tau``, ``case``, ``theta_des``, ``hip_force``;
+    output ``frozen``.
 
-    Discrete state: METRICS per instance, read by metrics(context) after a run.
+    Discrete state: METRICS per instance, read by metrics(context) after a
+    run, and the state at the previous sample. ``validity`` is the verdict's
+    limits (plants.validity.ValidityLimits).
     ``window_start`` [s] is when the final window (for the end-of-run
     extremes) begins and ``window_mid`` [s] where its later half does: the
     maxima of |COM_x| over the two halves show whether a run converges or
@@ -173,6 +193,7 @@ class FallMonitor(BatchedSystem):
         window_start: float,
         window_mid: float | None = None,
         batch_size: int = 1,
+        validity: vl.ValidityLimits = vl.ValidityLimits(),
     ):
         super().__init__(batch_size)
         n = self.batch_size
@@ -183,11 +204,14 @@ class FallMonitor(BatchedSystem):
             ("tau", 2),
             ("case", 1),
             ("theta_des", 1),
+            ("hip_force", 2),
         ):
             self.declare_input(name, width)
         self._metrics = self.DeclareDiscreteState(_initial_metrics(n).reshape(-1))
         self._fallen = self.DeclareDiscreteState(np.zeros(n))
+        self._previous = self.DeclareDiscreteState(np.zeros(6 * n))
         self.DeclareStateOutputPort("frozen", self._fallen)
+        self._body, self._validity = body, validity
 
         def update(context, discrete_state):
             t = context.get_time()
@@ -198,22 +222,45 @@ class FallMonitor(BatchedSystem):
             tau = self.read(context, "tau")
             case = self.read(context, "case")[:, 0]
             theta_des = self.read(context, "theta_des")[:, 0]
+            hip_force = self.read(context, "hip_force")
+            previous = context.get_discrete_state(self._previous).get_value().reshape(n, 6)
             live = m[:, M["fallen"]] == 0
-            with np.errstate(invalid="ignore"):
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
                 reason = np.where(live, fall_reason(x, contact, body, criteria), 0.0)
                 falls = reason > 0
                 # The sample that shows the fall still counts in the extremes (min F_n of a lift-off is <= 0).
+                m[live & (np.abs(hip_force).sum(axis=1) > 0), M["kicked"]] = 1.0
                 self._accumulate(m, live, t, x, contact, com_x, tau, case, theta_des, body)
+                self._check_validity(m, live, t, x, contact, tau, hip_force, previous)
                 m[falls, M["fallen"]] = 1.0
                 m[falls, M["fall_reason"]] = reason[falls]
                 m[falls, M["fall_time"]] = t
             discrete_state.get_mutable_vector(self._metrics).SetFromVector(m.reshape(-1))
             discrete_state.get_mutable_vector(self._fallen).SetFromVector(m[:, M["fallen"]])
+            discrete_state.get_mutable_vector(self._previous).SetFromVector(x.reshape(-1))
 
         self._period = period
         self._window_start = window_start
         self._window_mid = window_start if window_mid is None else window_mid
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, update)
+
+    def _check_validity(self, m, live, t, x, contact, tau, hip_force, previous) -> None:
+        """Worst margins and first violation times, at the period's end and (after t = 0) its start."""
+        body, limits = self._body, self._validity
+        worst = vl.margins(x[:, :3], contact, tau, body, limits)
+        started = live & (m[:, M["samples"]] > 1)  # _accumulate has counted this sample already
+        if started.any():
+            p = previous[started]
+            start_contact = dynamics.contact_outputs(
+                p[:, :3], p[:, 3:], tau[started], hip_force[started], body
+            )
+            at_start = vl.margins(p[:, :3], start_contact, tau[started], body, limits)
+            worst[started] = np.minimum(worst[started], at_start)
+        for j, name in enumerate(vl.LIMIT_NAMES):
+            column, first = M[vl.MARGIN_COLUMNS[j]], M[f"first_{name}"]
+            m[live, column] = np.minimum(m[live, column], worst[live, j])
+            new = live & (worst[:, j] < 0) & np.isnan(m[:, first])
+            m[new, first] = t
 
     def _accumulate(self, m, live, t, x, contact, com_x, tau, case, theta_des, body):
         h = self._period
@@ -230,9 +277,16 @@ class FallMonitor(BatchedSystem):
         m[entered1, M["last_entry_case1"]] = t
         m[left1, M["last_exit_case1"]] = t
         in2 = k & (case == 2)
+        # An episode that begins once a kick has acted counts as one a kick started.
+        m[in2 & (prev != 2), M["case2_episode_kicked"]] = m[in2 & (prev != 2), M["kicked"]]
         m[in2, M["case2_episode"]] += h
         m[k & ~in2, M["case2_episode"]] = 0.0
+        m[k & ~in2, M["case2_episode_kicked"]] = 0.0
         m[k, M["case2_longest"]] = np.maximum(m[k, M["case2_longest"]], m[k, M["case2_episode"]])
+        kicked2 = k & (m[:, M["case2_episode_kicked"]] > 0)
+        m[kicked2, M["case2_longest_kicked"]] = np.maximum(
+            m[kicked2, M["case2_longest_kicked"]], m[kicked2, M["case2_episode"]]
+        )
         m[k, M["prev_case"]] = case[k]
         m[k, M["peak_tau1"]] = np.maximum(m[k, M["peak_tau1"]], np.abs(tau[k, 0]))
         m[k, M["peak_tau2"]] = np.maximum(m[k, M["peak_tau2"]], np.abs(tau[k, 1]))
@@ -241,7 +295,7 @@ class FallMonitor(BatchedSystem):
             m[k, M[f"{name}_max"]] = np.maximum(m[k, M[f"{name}_max"]], tau[k, j])
         demand = contact[:, 2]
         m[k, M["peak_friction_demand"]] = np.maximum(m[k, M["peak_friction_demand"]], demand[k])
-        m[k & (demand > body.mu), M["time_friction_exceeded"]] += h
+        m[k & (demand > self._validity.mu), M["time_friction_exceeded"]] += h
         m[k, M["min_F_n"]] = np.minimum(m[k, M["min_F_n"]], contact[k, 0])
         m[k, M["theta_min"]] = np.minimum(m[k, M["theta_min"]], x[k, 0])
         m[k, M["theta_max"]] = np.maximum(m[k, M["theta_max"]], x[k, 0])

@@ -41,6 +41,7 @@ from pydrake.systems.primitives import ConstantVectorSource, ZeroOrderHold
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import HumanOnLog, check_batch_size
 from logbalance.plants.muscle_actuators import MuscleActuators
+from logbalance.plants.validity import ValidityLimits
 from logbalance.systems.body_features import BodyFeatures
 from logbalance.systems.case1 import Case1Planner
 from logbalance.systems.controller_params import ControllerParams
@@ -63,6 +64,7 @@ def build_muscle_controller(
     muscles: MuscleControl = MuscleControl(enabled=True),
     batch_size: int = 1,
     gains: LqrGains | None = None,
+    validity: ValidityLimits = ValidityLimits(),
 ) -> Diagram:
     """The muscle controller for N instances.
 
@@ -72,7 +74,8 @@ def build_muscle_controller(
     weights and theta_des limit ("case1"), or the whole switched torque
     controller ("switched"). ``gains`` defaults to lqr_gains(body, controller); the
     Case 1 planner always uses the pendulum design (Case1Params.design = "pendulum"), so
-    gains of another design are recomputed for it.
+    gains of another design are recomputed for it. ``validity`` (the verdict's limits)
+    goes to the nested torque controller's safety filter ("switched").
     """
     n = check_batch_size(batch_size)
     m = muscles.actuators
@@ -84,7 +87,9 @@ def build_muscle_controller(
     if muscles.layers == "switched":
         torque = add(
             "torque_controller",
-            build_switched_controller(body=body, params=controller, batch_size=n, gains=gains),
+            build_switched_controller(
+                body=body, params=controller, batch_size=n, gains=gains, validity=validity
+            ),
         )
         mapping = add("torque_to_activation", TorqueToActivation(body, m, muscles.map_sharpness, n))
         b.ConnectInput("state", torque.GetInputPort("state"))
@@ -142,6 +147,7 @@ def build_muscle_closed_loop(
     window_start: float = 0.0,
     window_mid: float | None = None,
     gains: LqrGains | None = None,
+    validity: ValidityLimits = ValidityLimits(),
 ) -> Diagram:
     """Plant, muscles, muscle controller, kicks and monitor for N = batch_size instances.
 
@@ -155,11 +161,14 @@ def build_muscle_closed_loop(
     actuators = b.AddNamedSystem("actuators", MuscleActuators(body, muscles.actuators, n))
     ctrl = b.AddNamedSystem(
         "controller",
-        build_muscle_controller(body=body, controller=controller, muscles=muscles, batch_size=n, gains=gains),
+        build_muscle_controller(
+            body=body, controller=controller, muscles=muscles, batch_size=n, gains=gains, validity=validity
+        ),
     )
     kicks = b.AddNamedSystem("hip_kicks", HipForceSchedule(max_kicks, controller.control_period, n))
     monitor = b.AddNamedSystem(
-        "monitor", FallMonitor(body, criteria, controller.control_period, window_start, window_mid, n)
+        "monitor",
+        FallMonitor(body, criteria, controller.control_period, window_start, window_mid, n, validity),
     )
     c = b.Connect
     c(plant.GetOutputPort("state"), ctrl.GetInputPort("state"))
@@ -171,6 +180,7 @@ def build_muscle_closed_loop(
     for name in ("state", "contact", "com"):
         c(plant.GetOutputPort(name), monitor.GetInputPort(name))
     c(actuators.get_tau_output_port(), monitor.GetInputPort("tau"))
+    c(kicks.GetOutputPort("hip_force"), monitor.GetInputPort("hip_force"))
     for name in ("case", "theta_des"):
         c(ctrl.GetOutputPort(name), monitor.GetInputPort(name))
     for name in ("state", "com", "contact", "positions"):

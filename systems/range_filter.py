@@ -1,8 +1,9 @@
-"""A safety filter that keeps the joints inside their anatomical ranges (a control barrier function).
+"""The joint-range conditions of the safety filter (a control barrier function), and its program.
 
 The paper's model has no joint ranges; the fall monitor has (FallCriteria).
-This layer, between the torque commands and the actuators, changes [tau1, tau2] as
-little as it must so that no ankle or hip range is crossed. For each range
+The safety filter (systems/safety_filter.py), between the torque commands and
+the actuators, changes [tau1, tau2] as little as it must so that no ankle or
+hip range is crossed. For each range
 written as h(q) = (limit - margin) - s . q >= 0 (the joint rows of
 ``JointRanges.linear_bounds``), it asks the exponential barrier condition of
 relative degree two,
@@ -18,28 +19,26 @@ condition is a half-plane in (tau1, tau2):
 
     (s . M^-1 B) tau <= s . M^-1 (c + g) - 2 lam s . v + lam^2 h.
 
-The filter returns the torque nearest the command in the norm
-sum_i ((tau_i - tau_cmd_i) / scale_i)^2 that meets every condition and the
-torque bounds (the ankle PID's contact floor and the torque limits, which are
-hard). The two-variable quadratic program is solved exactly, per instance, by
-enumerating its candidate active sets (none, each row, each pair of rows).
-Where the conditions cannot all be met within the bounds, it takes the
-candidate within the bounds with the least total violation of the conditions.
-Every operation is elementwise, so an instance's torque does not depend on
-its batch.
+``nearest_feasible`` returns the torque nearest the command in the norm
+sum_i ((tau_i - tau_cmd_i) / scale_i)^2 that meets the rows of each priority
+level in turn within hard torque bounds. The two-variable program is solved
+exactly, per instance, by enumerating its candidate active sets (none, each
+row, each pair of rows). Where a level's rows cannot all be met, it takes
+the candidates with that level's least total violation and goes on to the
+next level among them. Every operation is elementwise, so an instance's
+torque does not depend on its batch.
 """
 
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 
 import numpy as np
 
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_limits import JointRanges
-from logbalance.systems.batched import BatchedSystem, interleave
-from logbalance.systems.controller_params import RangeFilterParams
 
 #: The joint rows of JointRanges.linear_bounds (dorsiflexion, plantarflexion, hip extension, flexion).
 JOINT_ROWS = slice(2, 6)
@@ -78,32 +77,56 @@ def barrier_rows(
 
 
 def nearest_feasible(
-    command: np.ndarray, g: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray, scale: np.ndarray
+    command: np.ndarray,
+    levels: Sequence[tuple[np.ndarray, np.ndarray]],
+    lower: np.ndarray,
+    upper: np.ndarray,
+    scale: np.ndarray,
 ) -> np.ndarray:
-    """(N, 2) torques nearest ``command`` in the scaled norm with g tau <= b and lower <= tau <= upper.
+    """(N, 2) torques nearest ``command`` in the scaled norm, rows kept by priority, within the bounds.
 
-    command (N, 2); g (N, m, 2); b (N, m); lower, upper, scale (2,). The bounds
-    are hard, the rows soft: without a point that meets every row within the
-    bounds, the candidate within the bounds with the least summed row
-    violation (then the nearest) is returned. ``command`` must lie within the bounds.
+    command (N, 2); ``levels`` a sequence of (g (N, m, 2), b (N, m)), the
+    rows g tau <= b of each priority level, highest first; lower, upper,
+    scale (2,). The bounds are hard. The program is lexicographic: the least
+    summed violation of the first level's rows, then, among those, of the
+    second's, and so on, then the nearest to the command. ``command`` must
+    lie within the bounds.
     """
     lower, upper = np.clip(lower, -UNBOUNDED, UNBOUNDED), np.clip(upper, -UNBOUNDED, UNBOUNDED)
+    levels = [(g, b) for g, b in levels if g.shape[1]]
+    if not levels:
+        return command
     # Most instances, most of the time, already meet every row: only the others are solved.
-    met = (g[..., 0] * command[:, :1] + g[..., 1] * command[:, 1:] <= b).all(axis=1)
+    met = np.ones(len(command), dtype=bool)
+    for g, b in levels:
+        met &= (g[..., 0] * command[:, :1] + g[..., 1] * command[:, 1:] <= b).all(axis=1)
     if met.all():
         return command
     out = command.copy()
     bad = ~met
-    out[bad] = _solve(command[bad], g[bad], b[bad], lower, upper, scale)
-    return out
+    out[bad] = _solve(command[bad], [(g[bad], b[bad]) for g, b in levels], lower, upper, scale)
+    # The bounds are hard: a candidate on a bound lands on it to the last bit.
+    return np.clip(out, lower, upper)
 
 
 def _solve(
-    command: np.ndarray, g: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray, scale: np.ndarray
+    command: np.ndarray,
+    levels: list[tuple[np.ndarray, np.ndarray]],
+    lower: np.ndarray,
+    upper: np.ndarray,
+    scale: np.ndarray,
 ) -> np.ndarray:
-    """nearest_feasible's program by enumeration of its active sets (finite bounds)."""
+    """nearest_feasible's program by enumeration of its active sets (finite bounds).
+
+    In z = (tau - command) / scale every row is a line; the optimum of each
+    level's least-violation program and of the final projection lies at an
+    intersection of two rows' lines or at the projection onto one, so those
+    candidates (and z = 0) hold it.
+    """
     n = command.shape[0]
-    # z = (tau - command) / scale; the bounds become four more rows, hard.
+    g = np.concatenate([gl for gl, _ in levels], axis=1)
+    b = np.concatenate([bl for _, bl in levels], axis=1)
+    sizes = [gl.shape[1] for gl, _ in levels]
     box_g = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]]) * np.tile(scale, 2)[:, None]
     box_b = np.concatenate([upper - command, command - lower], axis=1)
     gz = np.concatenate([g * scale, np.broadcast_to(box_g, (n, 4, 2))], axis=1)
@@ -131,47 +154,16 @@ def _solve(
     excess = gz[:, None, :, 0] * z[..., 0:1] + gz[:, None, :, 1] * z[..., 1:2] - cz[:, None, :]
     excess = np.where(np.isnan(excess), np.inf, excess)
     within_bounds = (excess[..., soft:] <= FEASIBILITY_TOL).all(axis=-1)
-    violation = np.clip(excess[..., :soft], 0.0, None).sum(axis=-1)
-    violation = np.where(violation <= FEASIBILITY_TOL, 0.0, violation)
-    cost = z[..., 0] ** 2 + z[..., 1] ** 2
-    # Lexicographic: within the bounds, then least violation, then nearest.
-    key_violation = np.where(within_bounds, violation, np.inf)
-    best_violation = key_violation.min(axis=1, keepdims=True)
-    key_cost = np.where(key_violation <= best_violation, cost, np.inf)
-    best = np.argmin(key_cost, axis=1)
-    chosen = z[np.arange(n), best]
+    # Lexicographic: within the bounds, then each level's least violation in turn, then nearest.
+    keep = within_bounds
+    start = 0
+    for size in sizes:
+        violation = np.clip(excess[..., start : start + size], 0.0, None).sum(axis=-1)
+        violation = np.where(violation <= FEASIBILITY_TOL, 0.0, violation)
+        key = np.where(keep, violation, np.inf)
+        best = key.min(axis=1, keepdims=True)
+        keep = keep & (key <= best * (1.0 + 1e-9) + FEASIBILITY_TOL)
+        start += size
+    cost = np.where(keep, z[..., 0] ** 2 + z[..., 1] ** 2, np.inf)
+    chosen = z[np.arange(n), np.argmin(cost, axis=1)]
     return command + chosen * scale
-
-
-class RangeFilter(BatchedSystem):
-    """Inputs ``tau1``, ``tau2`` (commanded, N m) and ``state``; outputs ``tau1``, ``tau2``, filtered.
-
-    See the module docstring. ``lower`` and ``upper`` (2,) [N m] are the hard
-    torque bounds (the contact floor and any torque limits; +-inf for none).
-    It acts before the actuators (JointTorques), so a torque-rate limit
-    still bounds what is applied.
-    """
-
-    def __init__(
-        self,
-        body: BodyParams,
-        ranges: JointRanges,
-        params: RangeFilterParams,
-        lower: np.ndarray,
-        upper: np.ndarray,
-        batch_size: int = 1,
-    ):
-        super().__init__(batch_size)
-        lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-        scale = np.array([params.tau1_scale, params.tau2_scale])
-        self.declare_input("tau1", 1)
-        self.declare_input("tau2", 1)
-        self.declare_input("state", 6)
-
-        def filtered(context):
-            x = self.read(context, "state")
-            command = np.clip(interleave(self.read(context, "tau1"), self.read(context, "tau2")), lo, hi)
-            g, b = barrier_rows(x, body, ranges, params.rate, params.margin)
-            return nearest_feasible(command, g, b, lo, hi, scale)
-
-        self.declare_direct_outputs((("tau1", 1), ("tau2", 1)), filtered, ("tau1", "tau2", "state"))

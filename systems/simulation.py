@@ -18,6 +18,7 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import Diagram
 
 from logbalance.plants import dynamics
+from logbalance.plants import validity as vl
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import COM_NAMES, CONTACT_NAMES, STATE_NAMES
 from logbalance.plants.validation import check_choice
@@ -131,18 +132,23 @@ class BatchSimulator:
         stabilization: StabilizationCriterion = StabilizationCriterion(),
         controller_diagram: Diagram | None = None,
         muscles: MuscleControl = MuscleControl(),
+        validity: vl.ValidityLimits = vl.ValidityLimits(),
     ):
         """``controller_diagram`` replaces the switched controller (e.g. the flat-ground
         baseline); it must have a ZeroOrderHold named "sample" on its ``state`` input.
         ``muscles.enabled`` builds the muscle closed loop instead (plant driven by
         MuscleActuators; ``controller_diagram`` must then be None), whose recorded
-        trajectories carry MUSCLE_COLUMNS after TRAJECTORY_COLUMNS."""
+        trajectories carry MUSCLE_COLUMNS after TRAJECTORY_COLUMNS. ``validity`` is the
+        verdict's limits (plants.validity): the monitor judges every run by them, the
+        controller's safety filter keeps them, and a run succeeds when it is stabilized
+        and valid."""
         if not horizon > 0:
             raise ValueError(f"horizon = {horizon!r}: must be > 0")
         self.body, self.controller, self.horizon = body, controller, horizon
         self.batch_size, self.integrator, self.stabilization = batch_size, integrator, stabilization
-        self.muscles = muscles
+        self.muscles, self.validity = muscles, validity
         loop = dict(
+            validity=validity,
             body=body,
             controller=controller,
             batch_size=batch_size,
@@ -263,8 +269,17 @@ class BatchSimulator:
         sup = self.controller.supervisor
         com_band = sup.com_enter_case2 if s.com_band is None else s.com_band
         beta_band = sup.beta_enter_case3 if s.beta_band is None else s.beta_band
+        first_times = metrics[:, [M[f"first_{name}"] for name in vl.LIMIT_NAMES]]
         table = pd.DataFrame(metrics, columns=METRICS).drop(
-            columns=["prev_case", "case2_episode", "com_x_sign", "samples"]
+            columns=[
+                "prev_case",
+                "case2_episode",
+                "kicked",
+                "case2_episode_kicked",
+                "com_x_sign",
+                "samples",
+                *(f"first_{name}" for name in vl.LIMIT_NAMES),
+            ]
         )
         table["fallen"] = table["fallen"].astype(bool)
         # The final window's extremes mean nothing for a run that fell before it ended.
@@ -290,4 +305,7 @@ class BatchSimulator:
             & (table["window_max_beta_tilde"] <= beta_band)
             & ((table["late_max_com_x"] < table["early_max_com_x"]) | (table["late_max_com_x"] <= s.settled))
         )
+        table["valid"] = vl.is_valid(table[list(vl.MARGIN_COLUMNS)].to_numpy(float))
+        table["first_violation"], table["first_violation_time"] = vl.first_violation(first_times)
+        table["success"] = vl.is_success(table["stabilized"], table["valid"])
         return table

@@ -7,7 +7,7 @@
                                    +-> case3_lqr -> tau2 (Case 3)
                                    |            \\-> contact_to_theta_3 -> theta_des (Case 3)
     state -> supervisor -> case -> selector -> tau2, theta_des -> [ankle_range] -> ankle_pid -> tau1
-                                   tau1, tau2 -> [case3_capture] -> [range_filter] -> joint_torques -> tau
+                                   tau1, tau2 -> [case3_capture] -> [safety_filter] -> joint_torques -> tau
 
 The state is sampled once, by a ZeroOrderHold at the control period; every
 layer is a direct function of that sample, with discrete state only where
@@ -19,9 +19,11 @@ bounds the selected theta_des so that the ankle angle it implies with the
 sampled alpha stays that margin inside ``params.joint_ranges``. With
 ``params.capture.enabled`` (the default), ``case3_capture`` (CaptureFilter)
 changes Case 3's hip torque as little as it must to keep the extrapolated
-COM inside its band. With ``params.range_filter.enabled`` (the default),
-``range_filter`` (RangeFilter) changes the torques as little as it must to
-keep every joint in those ranges.
+COM inside its band. With ``params.contact_filter.enabled`` or
+``params.range_filter.enabled`` (both the default), ``safety_filter``
+(SafetyFilter) changes the torques as little as it must to keep, in this
+order, the verdict's torque limits, the contact's friction cone and normal
+force (from ``validity``, the verdict's limits), and every joint in its range.
 
 .. pydrake_system::
     name: SwitchedController
@@ -42,6 +44,7 @@ from pydrake.systems.primitives import ZeroOrderHold
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import check_batch_size
+from logbalance.plants.validity import ValidityLimits
 from logbalance.systems.ankle_pid import AnklePID
 from logbalance.systems.body_features import BodyFeatures
 from logbalance.systems.capture_filter import CaptureFilter
@@ -53,7 +56,7 @@ from logbalance.systems.controller_params import ControllerParams
 from logbalance.systems.design_models import LqrGains, lqr_gains, paper_constants
 from logbalance.systems.foot_angle import ComToFootAngle, ContactToFootAngle, FootAngleLimits
 from logbalance.systems.joint_torques import JointTorques, torque_bounds
-from logbalance.systems.range_filter import RangeFilter
+from logbalance.systems.safety_filter import SafetyFilter
 from logbalance.systems.supervisor import CaseSupervisor
 
 
@@ -63,11 +66,13 @@ def build_switched_controller(
     params: ControllerParams = ControllerParams(),
     batch_size: int = 1,
     gains: LqrGains | None = None,
+    validity: ValidityLimits = ValidityLimits(),
 ) -> Diagram:
     """The controller Diagram for N = batch_size instances; see the module docstring.
 
     ``gains`` defaults to lqr_gains(body, params); pass them to share one design
-    across many diagrams.
+    across many diagrams. ``validity`` is the verdict's limits, which the
+    safety filter keeps when ``params.contact_filter.enabled``.
     """
     n = check_batch_size(batch_size)
     gains = lqr_gains(body, params) if gains is None else gains
@@ -138,10 +143,23 @@ def build_switched_controller(
         c(sample.get_output_port(), capture.GetInputPort("state"))
         c(supervisor.GetOutputPort("case"), capture.GetInputPort("case"))
         tau2 = capture.GetOutputPort("tau2")
-    if params.range_filter.enabled:
+    if params.range_filter.enabled or params.contact_filter.enabled:
         lower, upper = torque_bounds(params.torque_limits, params.ankle.contact_floor)
+        if params.contact_filter.enabled:
+            body_lower, body_upper = torque_bounds(validity.torque_limits)
+            lower, upper = np.maximum(lower, body_lower), np.minimum(upper, body_upper)
         safe = add(
-            "range_filter", RangeFilter(body, params.joint_ranges, params.range_filter, lower, upper, n)
+            "safety_filter",
+            SafetyFilter(
+                body,
+                params.joint_ranges,
+                params.range_filter,
+                params.contact_filter,
+                validity,
+                lower,
+                upper,
+                n,
+            ),
         )
         c(tau1, safe.GetInputPort("tau1"))
         c(tau2, safe.GetInputPort("tau2"))

@@ -6,6 +6,7 @@ import math
 from dataclasses import replace
 
 import numpy as np
+import pandas as pd
 import pytest
 from pydrake.systems.controllers import LinearQuadraticRegulator
 
@@ -19,6 +20,7 @@ from logbalance.systems.controller_params import (
     Case1Params,
     Case2Params,
     Case3Params,
+    ContactFilterParams,
     ControllerParams,
     RangeFilterParams,
     SupervisorParams,
@@ -156,7 +158,7 @@ def test_case2_torso_model_needs_a_controllable_design():
 
 
 def test_case2_planner_applies_the_torso_gain_in_case2():
-    params = ControllerParams(case2=TORSO)
+    params = ControllerParams(case2=TORSO, contact_filter=ContactFilterParams(enabled=False))
     g = lqr_gains(P, params)
     eq = equilibrium(P)
     x = eq.state + np.array([-0.1, 0.02, -0.05, 0.3, 0.2, -0.4])
@@ -394,38 +396,17 @@ def test_simulation_confirms_the_linear_stability_verdict(case1, grows):
     assert (late > 5 * early) if grows else (late < early / 5)
 
 
-def test_small_lean_returns_to_the_equilibrium():
-    sim = BatchSimulator(body=P, batch_size=2, horizon=6.0)
-    result = sim.run(np.array([rigid_lean(0.005, P), rigid_lean(-0.005, P)]))
-    m = result.metrics
-    assert m["stabilized"].all(), m[["fall_reason", "final_COM_x"]]
-    assert np.all(np.abs(m["final_COM_x"]) < 1e-3)
-    assert np.all(np.abs(m["final_beta"] - P.beta0) < 0.01)
-    assert (m["final_case"] == 1).all()
-
-
-def test_large_lean_falls_for_a_physical_reason():
-    sim = BatchSimulator(body=P, batch_size=2, horizon=3.0)
-    m = sim.run(np.array([rigid_lean(0.25, P), rigid_lean(-0.2, P)])).metrics
-    assert m["fallen"].all()
-    assert set(m["fall_reason"]) <= {
-        "lift_off",
-        "contact_off_foot",
-        "ankle_dorsiflexion",
-        "ankle_plantarflexion",
-        "hip_extension",
-        "hip_flexion",
-    }
-    assert np.all(m["fall_time"] < 3.0)
-
-
 def _visited(case: np.ndarray) -> list[int]:
     """The sequence of cases a run passed through (each stay once)."""
     return [int(c) for c in case[np.r_[True, case[1:] != case[:-1]]]]
 
 
 #: The supervisor and Case 3 before the extrapolated-COM rule (the paper's table on COM_x).
+#: The defaults with the contact left out of the safety filter (unlimited torques, no friction
+#: cone): the controller whose supervisor and capture filter the tests below trace kick by kick.
+NO_CONTACT = ControllerParams(contact_filter=ContactFilterParams(enabled=False))
 COM_X_TABLE = ControllerParams(
+    contact_filter=ContactFilterParams(enabled=False),
     case3=Case3Params(q_beta_dot=75.0),
     supervisor=SupervisorParams(
         com_signal="com_x",
@@ -443,24 +424,115 @@ COM_X_TABLE = ControllerParams(
 #: The defaults without Case 3's capture filter and its hand-over tests (studies/kicks_sliding.toml):
 #: the project's defaults before, whose Cases 2 and 3 alternate on the band's edge.
 SLIDING = ControllerParams(
+    contact_filter=ContactFilterParams(enabled=False),
     capture=CaptureFilterParams(enabled=False),
     supervisor=SupervisorParams(
         com_handover_case3=None, beta_handover_case3=None, com_exit_case3=None, beta_rate_exit_case3=None
     ),
 )
 
+#: The weak-ankle defaults before issue 3: kp 50, the pendulum design of Case 1, no ankle-range bound.
+PREVIOUS = replace(
+    COM_X_TABLE,
+    case1=Case1Params(design="pendulum"),
+    ankle=AnklePIDParams(kp=50.0, ki=30.0, kd=10.0),
+    ankle_range_margin=None,
+)
+
+
+class Runs:
+    """One 6 s batch of a controller: every lean COM_x(0) [m] and kick F_x [N] (over [1.0, 1.1) s,
+    from the equilibrium) that the tests below ask of it, read back by lean or by force.
+
+    The simulator costs about as much per step for a batch of 1 as for a dozen, and a scenario's
+    numbers do not depend on its batch (test_a_scenario_gives_the_same_numbers_in_any_batch), so
+    each controller runs once for the whole module.
+    """
+
+    def __init__(self, params: ControllerParams, *, leans=(), kicks=(), record=()):
+        self._rows = {("lean", c): i for i, c in enumerate(leans)}
+        self._rows |= {("kick", f): len(leans) + i for i, f in enumerate(kicks)}
+        x0 = [rigid_lean(c, P) for c in leans] + [equilibrium(P).state] * len(kicks)
+        # A lean's row holds the no-kick schedule BatchSimulator.run gives when kicks is None.
+        schedule = [[[0.0, 0.0, 0.0, 0.0]]] * len(leans) + [[[1.0, 1.1, f, 0.0]] for f in kicks]
+        sim = BatchSimulator(body=P, controller=params, batch_size=len(x0), horizon=6.0)
+        self._result = sim.run(
+            np.array(x0), np.array(schedule), record=[self._rows["kick", f] for f in record]
+        )
+
+    def leans(self, *com_x: float) -> pd.DataFrame:
+        return self._metrics([("lean", c) for c in com_x])
+
+    def kicks(self, *forces: float) -> pd.DataFrame:
+        return self._metrics([("kick", f) for f in forces])
+
+    def kick_trajectory(self, force: float) -> pd.DataFrame:
+        return self._result.trajectories[self._rows["kick", force]]
+
+    def _metrics(self, keys) -> pd.DataFrame:
+        return self._result.metrics.iloc[[self._rows[k] for k in keys]].reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def defaults() -> Runs:
+    return Runs(
+        ControllerParams(),
+        leans=(0.005, -0.005, 0.25, -0.2),
+        kicks=(40.0, -40.0, -100.0, 150.0),
+        record=(-100.0, 150.0),
+    )
+
+
+@pytest.fixture(scope="module")
+def no_contact() -> Runs:
+    return Runs(NO_CONTACT, kicks=(100.0, -80.0, 220.0, 240.0, -120.0), record=(100.0, -80.0))
+
+
+@pytest.fixture(scope="module")
+def com_x_table() -> Runs:
+    return Runs(COM_X_TABLE, kicks=(100.0, -80.0, -120.0, 220.0, 240.0), record=(100.0, -80.0))
+
+
+@pytest.fixture(scope="module")
+def sliding() -> Runs:
+    return Runs(SLIDING, kicks=(100.0, -80.0, -120.0, 220.0), record=(100.0, -80.0))
+
+
+@pytest.fixture(scope="module")
+def previous() -> Runs:
+    return Runs(PREVIOUS, kicks=(-100.0, 150.0))
+
+
+def test_small_lean_returns_to_the_equilibrium(defaults):
+    m = defaults.leans(0.005, -0.005)
+    assert m["stabilized"].all(), m[["fall_reason", "final_COM_x"]]
+    assert np.all(np.abs(m["final_COM_x"]) < 1e-3)
+    assert np.all(np.abs(m["final_beta"] - P.beta0) < 0.01)
+    assert (m["final_case"] == 1).all()
+
+
+def test_large_lean_falls_for_a_physical_reason(defaults):
+    m = defaults.leans(0.25, -0.2)
+    assert m["fallen"].all()
+    assert set(m["fall_reason"]) <= {
+        "lift_off",
+        "contact_off_foot",
+        "ankle_dorsiflexion",
+        "ankle_plantarflexion",
+        "hip_extension",
+        "hip_flexion",
+    }
+    assert np.all(m["fall_time"] < 3.0)
+
 
 @pytest.mark.parametrize("force", [100.0, -80.0])
-def test_one_kick_passes_through_the_cases_in_order(force):
+def test_one_kick_passes_through_the_cases_in_order(force, no_contact, com_x_table, sliding):
     """The paper's order after a kick: 1 -> 2 first, Case 3 on the way, back in Case 1 for good;
     every Case 2 episode under 1 s. Exactly 1 -> 2 -> 3 -> 1 with the defaults and on the paper's
     COM_x table; without the capture filter (SLIDING) the extrapolated-COM rule alternates 2 <-> 3
     (and may re-enter 2 from 1) on the way."""
-    kick = np.array([[[1.0, 1.1, force, 0.0]]])
-    for params, exact in ((ControllerParams(), True), (COM_X_TABLE, True), (SLIDING, False)):
-        sim = BatchSimulator(body=P, controller=params, batch_size=1, horizon=6.0)
-        result = sim.run(equilibrium(P).state[None], kick, record=[0])
-        m, traj = result.metrics.iloc[0], result.trajectories[0]
+    for runs, exact in ((no_contact, True), (com_x_table, True), (sliding, False)):
+        m, traj = runs.kicks(force).iloc[0], runs.kick_trajectory(force)
         assert m["stabilized"], m
         visited = _visited(traj["case"].to_numpy())
         if exact:
@@ -479,65 +551,46 @@ def test_one_kick_passes_through_the_cases_in_order(force):
     assert len(kicked) == 100
 
 
-def test_small_kicks_stay_in_case1():
+def test_small_kicks_stay_in_case1(defaults):
     """A 40 N kick either way never leaves Case 1 (the extrapolated COM sends +60 N to Case 2)."""
-    sim = BatchSimulator(body=P, batch_size=2, horizon=6.0)
-    kicks = np.array([[[1.0, 1.1, 40.0, 0.0]], [[1.0, 1.1, -40.0, 0.0]]])
-    result = sim.run(np.tile(equilibrium(P).state, (2, 1)), kicks)
-    m = result.metrics
+    m = defaults.kicks(40.0, -40.0)
     assert m["stabilized"].all(), m
     assert (m["time_case2"] == 0).all() and (m["time_case3"] == 0).all()
 
 
-def test_kicks_are_recovered_by_the_defaults_and_not_by_the_previous_weak_ankle():
+def test_kicks_are_recovered_by_the_defaults_and_not_by_the_previous_weak_ankle(defaults, previous):
     """Issue 3: the stiff ankle with the inner-loop Case 1 design and theta_des inside the ankle's
     range recovers kicks that the weak-ankle defaults (kp 50, pendulum design, no bound) fell from."""
-    previous = replace(
-        COM_X_TABLE,
-        case1=Case1Params(design="pendulum"),
-        ankle=AnklePIDParams(kp=50.0, ki=30.0, kd=10.0),
-        ankle_range_margin=None,
-    )
     forces = [-100.0, 150.0]
-    kicks = np.array([[[1.0, 1.1, f, 0.0]] for f in forces])
-    x0 = np.tile(equilibrium(P).state, (2, 1))
-    new = BatchSimulator(body=P, batch_size=2, horizon=6.0).run(x0, kicks, record=[0, 1])
-    old = BatchSimulator(body=P, controller=previous, batch_size=2, horizon=6.0).run(x0, kicks).metrics
-    for i in range(2):
-        m, visited = new.metrics.iloc[i], _visited(new.trajectories[i]["case"].to_numpy())
+    old = previous.kicks(*forces)
+    for f in forces:
+        m, visited = defaults.kicks(f).iloc[0], _visited(defaults.kick_trajectory(f)["case"].to_numpy())
         assert m["stabilized"], m
         assert visited[:2] == [1, 2] and 3 in visited and visited[-1] == 1, visited
         assert 0 < m["case2_longest"] < 1.0
     assert list(old["fall_reason"]) == ["ankle_dorsiflexion", "hip_flexion"], old
 
 
-def test_extrapolated_com_rule_recovers_kicks_the_com_x_table_does_not():
+def test_extrapolated_com_rule_recovers_kicks_the_com_x_table_does_not(sliding, com_x_table):
     """-120 N and 220 N kicks: the extrapolated-COM table without the capture filter (SLIDING)
     recovers both; the same controller on the paper's COM_x table (without the range filter) falls
     from both, the ankle past its dorsiflexion range or the torso past the hip's flexion range. (The
     defaults recover 220 N and fall from -120 N, test below.)"""
-    forces = [-120.0, 220.0]
-    kicks = np.array([[[1.0, 1.1, f, 0.0]] for f in forces])
-    x0 = np.tile(equilibrium(P).state, (2, 1))
-    new = BatchSimulator(body=P, controller=SLIDING, batch_size=2, horizon=6.0).run(x0, kicks).metrics
-    old = BatchSimulator(body=P, controller=COM_X_TABLE, batch_size=2, horizon=6.0).run(x0, kicks).metrics
+    new = sliding.kicks(-120.0, 220.0)
+    old = com_x_table.kicks(-120.0, 220.0)
     assert new["stabilized"].all(), new
     assert (new["case2_longest"] < 1.0).all()
     assert list(old["fall_reason"]) == ["ankle_dorsiflexion", "hip_flexion"], old
 
 
-def test_capture_filter_recovers_large_kicks_in_order_where_the_com_x_table_falls():
+def test_capture_filter_recovers_large_kicks_in_order_where_the_com_x_table_falls(no_contact, com_x_table):
     """220 N and 240 N kicks: the defaults recover both exactly 1 -> 2 -> 3 -> 1; the paper's COM_x
     table returns 3 -> 2 and falls from both, the torso past the hip's flexion range. The price of
     the order: a -120 N kick, which SLIDING recovers after 14 returns 3 -> 2, falls by hip extension."""
-    forces = [220.0, 240.0, -120.0]
-    kicks = np.array([[[1.0, 1.1, f, 0.0]] for f in forces])
-    x0 = np.tile(equilibrium(P).state, (3, 1))
-    both = BatchSimulator(body=P, batch_size=3, horizon=6.0).run(x0, kicks).metrics
+    both = no_contact.kicks(220.0, 240.0, -120.0)
     assert both["fall_reason"].iloc[2] == "hip_extension", both
     new = both.iloc[:2]
-    paper_table = BatchSimulator(body=P, controller=COM_X_TABLE, batch_size=2, horizon=6.0)
-    old = paper_table.run(x0[:2], kicks[:2]).metrics
+    old = com_x_table.kicks(220.0, 240.0)
     assert new["stabilized"].all(), new
     assert (new["switches"] == 3).all() and (new["switches_31"] == 1).all()
     assert (new["case2_longest"] < 1.0).all()
@@ -545,19 +598,18 @@ def test_capture_filter_recovers_large_kicks_in_order_where_the_com_x_table_fall
     assert (old["switches_32"] > 0).all()
 
 
-def test_flat_ground_baseline_fails_where_the_switched_controller_does_not():
+def test_flat_ground_baseline_fails_where_the_switched_controller_does_not(defaults):
     """The paper: a flat-ground posture controller fails even from COM_x(0) = 5 mm."""
     x0 = rigid_lean(0.005, P)[None]
     flat = BatchSimulator(
         body=P, batch_size=1, horizon=5.0, controller_diagram=build_flat_ground_controller(body=P)
     ).run(x0)
-    switched = BatchSimulator(body=P, batch_size=1, horizon=5.0).run(x0)
     assert flat.metrics["fallen"].iloc[0]
     # It falls by lifting off the log, and the sample that shows it is in the extremes.
     assert flat.metrics["fall_reason"].iloc[0] == "lift_off"
     assert flat.metrics["min_F_n"].iloc[0] <= 0
     assert np.isnan(flat.metrics["window_max_com_x"].iloc[0])
-    assert switched.metrics["stabilized"].iloc[0]
+    assert defaults.leans(0.005)["stabilized"].iloc[0]
 
 
 def test_a_scenario_gives_the_same_numbers_in_any_batch():

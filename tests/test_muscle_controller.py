@@ -139,7 +139,7 @@ def test_batch_equals_singles_switched_with_kicks():
     alone = BatchSimulator(body=P, batch_size=1, horizon=0.6, max_kicks=1, muscles=muscles).run(
         x0[1:], kicks[1:]
     )
-    cols = [c for c in alone.metrics.columns if c != "fall_reason"]
+    cols = [c for c in alone.metrics.columns if c not in ("fall_reason", "first_violation")]
     np.testing.assert_array_equal(
         together.metrics[cols].iloc[1:].to_numpy(float), alone.metrics[cols].to_numpy(float)
     )

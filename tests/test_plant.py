@@ -389,7 +389,7 @@ def test_linearize_works_on_a_diagram_containing_the_plant():
         ("l2", float("nan"), "BodyParams.l2 = nan: must be finite"),
         ("beta0", 2.0, "BodyParams.beta0 = 2.0: must lie in (-pi/2, pi/2)"),
         ("toe", 0.05, "BodyParams.toe = 0.05: must exceed l0"),
-        ("mu", "0.5", "BodyParams.mu = '0.5': must be a real number"),
+        ("g", "9.81", "BodyParams.g = '9.81': must be a real number"),
     ],
 )
 def test_bad_parameters_are_refused_with_the_field_named(field, value, message):

@@ -32,6 +32,7 @@ from logbalance.plants.human_limits import (
 )
 from logbalance.plants.human_on_log import HumanOnLog
 from logbalance.plants.initial_conditions import rigid_lean
+from logbalance.plants.validity import ValidityLimits
 
 BODY = BodyParams()
 RANGES = JointRanges()
@@ -168,7 +169,7 @@ def test_small_lean_is_recovered_at_human_limits(small_lean):
     assert np.all(joint_range_violation(r.x[:, :3], RANGES, tol=1e-8) == "")
     contact = dynamics.contact_outputs(r.x[:, :3], r.x[:, 3:], r.u, np.zeros_like(r.u), BODY)
     assert np.all(contact[:, 0] > 0.0)  # F_n: the foot presses on the log
-    assert np.all(contact[:, 2] <= BODY.mu + 1e-6)  # |F_t| / F_n
+    assert np.all(contact[:, 2] <= ValidityLimits().mu + 1e-6)  # |F_t| / F_n
     row = pd.DataFrame([r.row()])
     assert row.loc[0, "found"] and row.loc[0, "peak_tau2"] <= HUMAN.tau2_max + 1e-6
 

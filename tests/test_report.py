@@ -345,8 +345,11 @@ def test_report_has_the_headline_table_and_embeds_its_figures(study_dir, tmp_pat
         assert row in md and html.escape(row) in page
     # The equilibrium (COM_x = 0) of the sweep stays put: the range is found and contains 0 cm.
     assert re.search(
-        r"\| stabilizable initial COM_x, no disturbance \| \[-5, 9\.6\] cm \| \[-?[\d.]+, [\d.]+\] cm", md
+        r"\| stabilizable initial COM_x, no disturbance \| \[-5, 9\.6\] cm \| "
+        r"(valid success|paper's criterion) \[-?[\d.]+, [\d.]+\] cm",
+        md,
     )
+    assert md.index("## Success") < md.index("## Paper vs this run")
     assert "the sweep stops short of the paper's lower edge -5 cm" in md  # the sweep spans only +-6 mm
     assert (
         "| muscle controller, no disturbance | stabilizes Case 1 and slightly beyond | not in this study"
@@ -383,9 +386,9 @@ def test_a_study_directory_without_results_names_the_missing_file(tmp_path):
 
 
 def test_manifest_lookup_prefers_the_resolved_spec():
-    manifest = {"spec": {"body": {"mu": 0.9}}, "resolved": {"body": {"mu": 0.5}}}
-    assert lookup(manifest, "body.mu") == 0.5
-    assert lookup({"spec": {"body": {"r": 0.1}}}, "body.mu") is None
+    manifest = {"spec": {"validity": {"mu": 0.9}}, "resolved": {"validity": {"mu": 0.5}}}
+    assert lookup(manifest, "validity.mu") == 0.5
+    assert lookup({"spec": {"validity": {"min_normal_force": 0.0}}}, "validity.mu") is None
 
 
 def test_load_study_reads_a_study_without_manifest(tmp_path):
@@ -398,7 +401,9 @@ def test_load_study_reads_a_study_without_manifest(tmp_path):
     assert md.count("| not in this study |") == 8  # every row of the paper
 
 
-@pytest.mark.parametrize("module", ["statistics", "figures", "report"])
+@pytest.mark.parametrize(
+    "module", ["statistics", "figures", "report", "verdict", "document", "study_files", "recoverable"]
+)
 def test_every_public_argument_is_documented(module):
     import importlib
     import inspect
@@ -419,8 +424,8 @@ def test_report_compares_the_stabilizable_range_with_the_papers(tmp_path):
     table["scenario"] = np.arange(len(table))
     table.to_parquet(tmp_path / "results.parquet")
     md = write_report(tmp_path).markdown.read_text()
-    row = next(line for line in md.splitlines() if line.startswith("| stabilizable initial COM_x"))
-    assert "| [-6, 8] cm |" in row
+    row = next(line for line in md.splitlines() if line.startswith("| stabilizable initial COM_x, no"))
+    assert "| paper's criterion [-6, 8] cm; no validity verdict |" in row
     assert "lower edge between -7 and -6 cm" in row and "upper edge between 8 and 9 cm" in row
     assert "lower edge reaches the paper's -5 cm" in row and "upper edge short of the paper's 9.6 cm" in row
     assert "not in this study: the results table has no column `fallen`" in md
@@ -433,3 +438,386 @@ def test_wilson_interval_contains_the_rate_even_at_zero_and_all(trials):
     for k in (0, trials):
         w = wilson_interval(k, trials)
         assert w.low <= k / trials <= w.high
+
+
+# ------------------------------------------------------------------ the validity verdict
+
+
+def _write(directory, table: pd.DataFrame, manifest: dict | None = None):
+    directory.mkdir(parents=True, exist_ok=True)
+    table = table.copy()
+    table.insert(0, "scenario", np.arange(len(table)))
+    table.to_parquet(directory / "results.parquet")
+    if manifest is not None:
+        (directory / "manifest.json").write_text(json.dumps(manifest))
+    return directory
+
+
+def _kicked(n: int, stabilized, success=None, **columns) -> pd.DataFrame:
+    """n kicked runs (one kick each, F_x from 0 to 200 N); the verdict's columns only if success is given."""
+    table = {
+        "kick1_t": np.full(n, 0.5),
+        "kick1_F_x": np.linspace(0.0, 200.0, n),
+        "stabilized": list(stabilized),
+        "fallen": [False] * n,
+        "fall_reason": [""] * n,
+        "peak_tau1": np.full(n, 100.0),
+        "peak_tau2": np.full(n, 100.0),
+    }
+    if success is not None:
+        table["success"] = list(success)
+        table["valid"] = list(success)
+        table["first_violation"] = ["" if ok else "friction" for ok in success]
+        table["first_violation_time"] = [np.nan if ok else 1.0 for ok in success]
+    table.update(columns)
+    return pd.DataFrame(table)
+
+
+#: Ten kicked runs: 6 valid successes, 2 stabilized but invalid (friction, tau2), 2 fallen and invalid.
+VERDICT = _kicked(
+    10,
+    stabilized=[True] * 8 + [False] * 2,
+    success=[True] * 6 + [False] * 4,
+    valid=[True] * 6 + [False] * 4,
+    fallen=[False] * 8 + [True] * 2,
+    fall_reason=[""] * 8 + ["lift_off", "ankle_dorsiflexion"],
+    first_violation=[""] * 6 + ["friction", "tau2", "normal_force", "joint_range"],
+    first_violation_time=[np.nan] * 6 + [0.8, 1.2, 2.5, 3.0],
+    margin_friction=[5.0, 6.0, 7.0, 8.0, 9.0, 10.0, -3.0, 4.0, 2.0, 1.0],
+    margin_normal_force=[50.0] * 8 + [-1.0, 20.0],
+    margin_tau1=[np.inf] * 10,  # not checked
+    margin_tau2=[30.0] * 7 + [-12.0, 30.0, 30.0],
+)
+PAPER_PROTOCOL = {
+    "resolved": {
+        "kicks": {
+            "count": 3,
+            "window": 8.0,
+            "duration": 0.1,
+            "distribution": "normal",
+            "mean": 50.0,
+            "std": 80.0,
+        },
+        "initial": {"family": "equilibrium", "com_x": 0.0},
+        "validity": {"mu": 0.6, "min_normal_force": 0.0, "torque_limits": "human", "joint_ranges": None},
+    }
+}
+QUICKSTART = {
+    "resolved": {
+        "kicks": {
+            "count": 1,
+            "window": 2.0,
+            "duration": 0.1,
+            "distribution": "normal",
+            "mean": 50.0,
+            "std": 80.0,
+        },
+        "initial": {"family": "rigid_lean"},
+    }
+}
+
+
+def _row(md: str, start: str) -> str:
+    return next(line for line in md.splitlines() if line.startswith(start))
+
+
+def test_success_defaults_to_the_verdict_and_falls_back_to_stabilized_for_old_tables():
+    assert st.success_column(VERDICT) == "success"
+    assert (st.success_rate(VERDICT).successes, st.success_rate(VERDICT).trials) == (6, 10)
+    assert st.success_rate(VERDICT, column="stabilized").successes == 8
+    old = VERDICT.drop(columns=["success", "valid", "first_violation", "first_violation_time"])
+    assert st.success_column(old) == "stabilized" and st.success_rate(old).successes == 8
+    assert st.binned_success(VERDICT, "kick1_F_x", 2)["successes"].tolist() == [5, 1]
+
+
+def test_stabilizable_range_defaults_to_valid_success():
+    values = [-0.02, -0.01, 0.0, 0.01, 0.02]
+    sweep = _sweep(values, set(values))
+    sweep["success"] = [False, True, True, True, True]  # -2 cm stabilized, but slipped
+    assert st.stabilizable_range(sweep, "initial.com_x").low == pytest.approx(-0.01)
+    assert st.stabilizable_range(sweep, "initial.com_x", success="stabilized").low == pytest.approx(-0.02)
+
+
+@pytest.mark.parametrize(("k0", "n0", "k1", "n1"), [(3, 10, 7, 10), (0, 5, 5, 5), (10, 10, 2, 12)])
+def test_firth_fit_of_a_binary_covariate_adds_half_to_each_cell(k0, n0, k1, n1):
+    # The two-group model is saturated, where Firth's estimate is the log odds with 1/2 added to each
+    # cell (the Haldane correction): finite even for 0 of 5 against 5 of 5, where ML has none.
+    x = np.r_[np.zeros(n0), np.ones(n1)]
+    y = np.r_[np.arange(n0) < k0, np.arange(n1) < k1]
+    fit = st.logistic_fit(x, y, method="firth")
+    assert fit.intercept == pytest.approx(np.log((k0 + 0.5) / (n0 - k0 + 0.5)), abs=1e-8)
+    assert fit.intercept + fit.slope == pytest.approx(np.log((k1 + 0.5) / (n1 - k1 + 0.5)), abs=1e-8)
+    assert np.isfinite(fit.slope_se)
+
+
+def test_firth_fit_is_close_to_maximum_likelihood_without_separation():
+    rng = np.random.default_rng(20240502)
+    x = rng.normal(50.0, 80.0, 1000)  # peak kick [N]
+    y = rng.random(x.size) < 1.0 / (1.0 + np.exp(-(3.0 - 0.02 * x)))
+    ml, firth = st.logistic_fit(x, y, method="ml"), st.logistic_fit(x, y, method="firth")
+    assert (ml.method, firth.method, st.logistic_fit(x, y).method) == ("ml", "firth", "ml")
+    # Firth's bias correction is O(1/n): a small fraction of a standard error at n = 1000.
+    assert abs(firth.slope - ml.slope) < 0.1 * ml.slope_se
+    assert abs(firth.intercept - ml.intercept) < 0.1 * ml.intercept_se
+    assert firth.x50 == pytest.approx(ml.x50, abs=1.0) and abs(firth.slope) < abs(ml.slope)
+
+
+def test_separated_outcomes_give_a_finite_firth_fit_and_no_absurd_50_percent_point():
+    from logbalance.reports.figures import fit_label
+
+    x = np.linspace(-100.0, 300.0, 28)
+    every = st.logistic_fit(x, np.ones(x.size, bool))
+    assert every.separated and every.all_equal and every.method == "firth"
+    assert np.isnan(every.x50) and abs(every.intercept) < 10 and np.all(every.predict(x) > 0.5)
+    assert fit_label(every, "F [N]") == "logistic fit (Firth), separated, no 50 % point in the data"
+    split = st.logistic_fit(x, x < 100.0)
+    assert split.separated and split.method == "firth" and 80.0 < split.x50 < 120.0
+    assert fit_label(split, "F [N]").startswith("logistic fit (Firth), 50 % at ")
+    assert np.isnan(st.logistic_fit(x, x < 100.0, method="ml").x50)  # ML's stopping point is not a fit
+
+
+def test_report_of_all_successes_prints_no_50_percent_point(tmp_path):
+    table = _kicked(10, stabilized=[True] * 10, success=[True] * 10)
+    md = write_report(_write(tmp_path / "s", table)).markdown.read_text()
+    assert "every run of 10 succeeded: no logistic fit, no 50 % point" in md
+    assert "50 % at" not in md and not re.search(r"e\+\d\d N", md)
+
+
+def test_violation_counts_and_margin_summary():
+    counts = st.violation_counts(VERDICT).set_index("limit")
+    assert counts["runs"].to_dict() == {
+        "friction": 1,
+        "normal_force": 1,
+        "contact_on_foot": 0,
+        "tau1": 0,
+        "tau2": 1,
+        "joint_range": 1,
+    }
+    assert counts.loc["friction", "stabilized"] == 1 and counts.loc["normal_force", "stabilized"] == 0
+    assert counts.loc["tau2", "time_median"] == 1.2 and counts["share"].sum() == pytest.approx(1.0)
+    margins = st.margin_summary(VERDICT).set_index("limit")
+    assert list(margins.index) == ["friction", "normal_force", "tau1", "tau2"]  # the columns present
+    # friction sorted: -3, 1, 2, 4, 5, 6, ...: median 5.5; 5th percentile at 0.45 of the way from -3 to 1.
+    assert margins.loc["friction", "median"] == pytest.approx(5.5)
+    assert margins.loc["friction", "q"] == pytest.approx(-1.2)
+    assert (margins.loc["friction", "violated"], margins.loc["tau2", "violated"]) == (1, 1)
+    assert margins.loc["tau1", "n"] == 0  # +inf: not checked
+    diverged = st.margin_summary(VERDICT.assign(margin_tau2=[-np.inf] + [1.0] * 9)).set_index("limit")
+    assert diverged.loc["tau2", "q"] == -np.inf and diverged.loc["tau2", "violated"] == 1
+
+
+def test_report_does_not_count_a_stabilized_but_invalid_run(tmp_path):
+    md = write_report(_write(tmp_path / "s", VERDICT, PAPER_PROTOCOL)).markdown.read_text()
+    assert md.index("## Success") < md.index("## Paper vs this run") < md.index("## Invalid runs")
+    label = (
+        "valid success (within friction mu = 0.6, F_n >= 0 N, the contact on the foot, the HUMAN torque "
+        "limits and no joint range)"
+    )
+    paper = "paper's criterion (stabilized; contact and torque limits not checked)"
+    assert f"| runs | {label} | {paper} | stabilized but invalid |" in md
+    assert (
+        "| all runs | 6 of 10 (60.0 %; 95 % CI 31.3-83.2 %) | 8 of 10 (80.0 %; 95 % CI 49.0-94.3 %) | 2 |"
+        in md
+    )
+    assert "2 runs stabilized by the paper's criterion broke a limit and are not successes" in md
+    kick = _row(md, "| 3 random hip kicks per run |")
+    assert "| valid success 6 of 10 (60.0 %; 95 % CI 31.3-83.2 %); paper's criterion 8 of 10 (80.0 %;" in kick
+    # The breakdown: each invalid run by the limit it broke first; median first violation of 0.8, 1.2, 2.5, 3.
+    assert "| friction | 1 | 25.0 % | 1 | 0.8 s | 0.8 s |" in md and "| tau2 | 1 | 25.0 % | 1 | 1.2 s |" in md
+    assert "First violation at median 1.85 s" in md
+    assert "| friction | N | 10 | 5.5 | -1.2 | -3 | 1 |" in md and "| tau1 | N m | 0 | not checked |" in md
+    assert "valid success 6, stabilized but invalid (friction) 1, stabilized but invalid (tau2) 1" in md
+
+
+def test_report_of_a_table_before_the_verdict_says_so_and_labels_the_papers_criterion(tmp_path):
+    old = VERDICT.drop(columns=["success", "valid", "first_violation", "first_violation_time"])
+    md = write_report(_write(tmp_path / "s", old, PAPER_PROTOCOL)).markdown.read_text()
+    no_verdict = "no validity verdict in this study's results (produced before the verdict existed)"
+    for section in ("## Success", "## Paper vs this run", "## Invalid runs"):
+        start = md.index(section)
+        assert no_verdict in md[start : md.index("\n## ", start + 1)].lower(), section
+    assert "paper's criterion (`stabilized`; contact and torque limits not checked)" in md
+    kick = _row(md, "| 3 random hip kicks per run |")
+    assert "| paper's criterion 8 of 10 (80.0 %; 95 % CI 49.0-94.3 %); no validity verdict |" in kick
+    assert "valid success 8" not in md
+
+
+@pytest.mark.parametrize(("stabilized", "where"), [(87, "inside"), (80, "outside")])
+def test_kick_row_compares_with_the_papers_count_on_the_papers_protocol(tmp_path, stabilized, where):
+    table = _kicked(100, stabilized=np.arange(100) < stabilized, success=np.arange(100) < 50)
+    md = write_report(_write(tmp_path / "s", table, PAPER_PROTOCOL)).markdown.read_text()
+    kick = _row(md, "| 3 random hip kicks per run |")
+    # Like with like: the paper checked no limit, so its 86.7 % meets the paper's criterion's interval.
+    assert (
+        f"the paper's protocol; the paper's 86.7 % lies {where} this run's 95 % interval by the paper's"
+        in kick
+    )
+
+
+def test_kick_row_of_another_protocol_says_what_differs_and_claims_nothing(tmp_path):
+    table = _kicked(28, stabilized=[True] * 10 + [False] * 18, success=[True] * 10 + [False] * 18)
+    md = write_report(_write(tmp_path / "s", table, QUICKSTART)).markdown.read_text()
+    kick = _row(md, "| 3 random hip kicks per run |")
+    assert (
+        "not the paper's protocol (kicks.count = 1, the paper's 3; kicks.window = 2 s, the paper's 8 s; "
+        "initial.family = rigid_lean, the paper's equilibrium): no comparison with its 86.7 %"
+    ) in kick
+    assert "lies" not in kick and "inside" not in kick and "outside" not in kick
+    bare = write_report(_write(tmp_path / "b", table)).markdown.read_text()  # no manifest: cannot tell
+    assert "kicks.std, initial.family not in the manifest): no comparison" in _row(bare, "| 3 random hip")
+
+
+def test_case2_row_counts_only_the_episodes_after_a_kick(tmp_path):
+    columns = {
+        "case2_longest": [1.5, 0.3, 0.0, 0.0],  # run 0's 1.5 s episode began with the initial lean
+        "case2_longest_kicked": [0.4, 0.3, 0.0, 0.0],
+        "time_case3": [0.2, 0.1, 0.0, 0.0],
+    }
+    table = _kicked(4, stabilized=[True] * 4, success=[True] * 4, **columns)
+    md = write_report(_write(tmp_path / "new", table)).markdown.read_text()
+    row = _row(md, "| Case 2 after a kick |")
+    assert "| longest 0.4 s; every episode < 1 s in 2/2 runs that entered Case 2 after a kick |" in row
+    assert "case2_longest`" not in row
+    md = write_report(
+        _write(tmp_path / "old", table.drop(columns="case2_longest_kicked"))
+    ).markdown.read_text()
+    row = _row(md, "| Case 2 after a kick |")
+    assert "| longest 1.5 s; every episode < 1 s in 1/2 runs" in row
+    assert "from `case2_longest`: this table has no `case2_longest_kicked`" in row
+
+
+def test_validity_label_names_the_manifests_limits():
+    from logbalance.reports.verdict import validity_limits
+
+    joint = {"ankle_dorsiflexion_max": np.radians(20.0), "hip_flexion_max": np.radians(120.0)}
+    manifest = {
+        "resolved": {
+            "validity": {
+                "mu": 0.8,
+                "min_normal_force": 5.0,
+                "torque_limits": "human_2x",
+                "joint_ranges": joint,
+            }
+        }
+    }
+    rows = pd.DataFrame({"stabilized": [True]})
+    assert validity_limits(manifest, rows) == (
+        "friction mu = 0.8, F_n >= 5 N, the contact on the foot, the HUMAN_2X torque limits and the "
+        "anatomical joint ranges"
+    )
+    swept = pd.DataFrame({"validity.mu": [0.4, 1.0]})
+    assert validity_limits(manifest, swept).startswith("friction mu = each run's validity.mu, F_n >= 5 N")
+    assert validity_limits({}, rows).endswith("(the defaults: the manifest has no validity table)")
+
+
+def test_limit_names_are_the_simulators():
+    validity = pytest.importorskip("logbalance.plants.validity")
+    assert st.LIMITS == validity.LIMIT_NAMES
+    assert tuple(f"margin_{name}" for name in st.LIMITS) == validity.MARGIN_COLUMNS
+
+
+def test_reports_do_not_import_the_runner():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, logbalance.reports.report, logbalance.reports.regression_gate; "
+        "print([m for m in sys.modules if m.startswith(('logbalance.studies.runner', "
+        "'logbalance.studies.exec'))])"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
+def test_protocol_differences_read_a_swept_column_per_group():
+    from logbalance.reports.verdict import protocol_differences
+
+    assert protocol_differences(PAPER_PROTOCOL, pd.DataFrame({"kicks.count": np.array([3, 3])})) == []
+    assert protocol_differences(PAPER_PROTOCOL, pd.DataFrame({"kicks.mean": [0.0, 0.0]})) == [
+        "kicks.mean = 0 N, the paper's 50 N"
+    ]
+    assert protocol_differences(PAPER_PROTOCOL, pd.DataFrame({"kicks.mean": [0.0, 50.0]})) == [
+        "kicks.mean varies between runs, the paper's 50 N"
+    ]
+
+
+# ------------------------------------------------------------------ the recoverable set: like with like
+
+
+def test_reports_do_not_import_the_study_machinery():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, logbalance.reports.report, logbalance.reports.recoverable; "
+        "print([m for m in sys.modules if m.startswith('logbalance.studies')])"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
+def test_an_ic_sweep_is_matched_by_the_body_limits_and_mu_it_was_judged_by():
+    from dataclasses import asdict
+
+    from logbalance.reports import recoverable as rec
+
+    human, twice = asdict(HUMAN), asdict(HUMAN.scaled(2.0))
+
+    # A study with the verdict: validity's limits, not the controller's; None there is unlimited.
+    def manifest(validity: dict, controller: dict | None) -> dict:
+        return {"resolved": {"validity": validity, "controller": {"torque_limits": controller}}}
+
+    new = manifest({"mu": 0.8, "torque_limits": human}, None)
+    unlimited = manifest({"mu": 0.6, "torque_limits": None}, twice)
+    # A study from before it: the controller's limits, and mu where the body kept it.
+    old = {"resolved": {"body": {"mu": 0.4}, "controller": {"torque_limits": twice}}}
+    rows = pd.DataFrame({"success": [True, False]})
+    assert rec.sweep_limits(rows, new) == "human" and rec.sweep_mu(rows, new) == (0.8, False)
+    assert rec.sweep_limits(rows, unlimited) == "none"
+    assert rec.sweep_limits(rows, old) == "human_2x" and rec.sweep_mu(rows, old) == (0.4, False)
+    swept = pd.DataFrame({"validity.torque_limits": ["human_2x"] * 2, "validity.mu": [1.0, 1.0]})
+    assert rec.sweep_limits(swept, new) == "human_2x" and rec.sweep_mu(swept, new) == (1.0, False)
+    legacy = pd.DataFrame({"controller.torque_limits": ["none"] * 2, "stabilized": [True, True]})
+    assert rec.sweep_limits(legacy, {}) == "none" and rec.sweep_mu(legacy, {}) == (0.6, True)
+
+
+def test_a_recoverable_range_is_matched_only_at_the_same_mu():
+    from logbalance.reports import recoverable as rec
+
+    nan = float("nan")
+    ranges = [
+        rec.RecoverableRange("human", -0.05, 0.10, nan, nan, mu=0.6),
+        rec.RecoverableRange("human_2x", -0.06, 0.12, nan, nan, mu=0.6),
+        rec.RecoverableRange("human", -0.04, 0.06, nan, nan, mu=0.4),
+    ]
+    assert rec.match("human", 0.4, ranges) is ranges[2]
+    assert rec.match("human", 0.6000000000001, ranges) is ranges[0]
+    assert rec.match("none", 0.6, ranges) is ranges[1]  # the widest at that mu
+    assert rec.match("none", 0.4, ranges) is ranges[2]
+    assert rec.match("human_2x", 0.4, ranges) is None
+    assert rec.match("human", 0.8, ranges) is None
+    assert rec.share(-0.02, 0.02, ranges[2]) == pytest.approx(0.4)
+    assert rec.share(-0.02, 0.02, ranges[0]) == pytest.approx(4 / 15)
+
+
+def test_recoverable_ranges_are_one_per_limit_set_and_mu():
+    from logbalance.reports import recoverable as rec
+
+    table = pd.DataFrame(
+        {
+            "side": ["negative", "positive"] * 3,
+            "recoverable.limits": ["human"] * 4 + ["human_2x"] * 2,
+            "validity.mu": [0.4, 0.4, 1.0, 1.0, 1.0, 1.0],
+            "recovered": [-0.04, 0.06, -0.05, 0.08, -0.06, 0.12],
+            "not_found": [-0.045, 0.065, -0.055, 0.085, -0.065, float("nan")],
+            "error": "",
+        }
+    )
+    got = [(r.limits, r.mu, round(100 * r.width, 6), r.mu_assumed) for r in rec.recoverable_ranges(table)]
+    assert got == [("human", 0.4, 10.0, False), ("human", 1.0, 13.0, False), ("human_2x", 1.0, 18.0, False)]
+    # Without a mu column: the manifest's, or the default marked as assumed.
+    fixed = table[table["validity.mu"] == 1.0].drop(columns="validity.mu")
+    assert {r.mu for r in rec.recoverable_ranges(fixed, fixed_mu=0.8)} == {0.8}
+    assert all(r.mu == 0.6 and r.mu_assumed for r in rec.recoverable_ranges(fixed))
+    assert rec.fixed_mu({"resolved": {"body": {"mu": 0.5}}}) == 0.5  # where old studies kept it
+    assert rec.fixed_mu({"resolved": {"validity": {"mu": 0.7}}}) == 0.7 and rec.fixed_mu({}) is None

@@ -22,6 +22,8 @@ ROOT = Path(__file__).resolve().parents[1]
         "paper_kicks",
         "paper_ic_sweep_human",
         "paper_kicks_human",
+        "paper_ic_sweep_mu",
+        "paper_kicks_mu",
         "muscle_case1",
         "muscle_kicks",
     ],
@@ -35,11 +37,25 @@ def test_rerun_of_the_committed_reproduction_gives_the_same_numbers(tmp_path, st
     pd.testing.assert_frame_equal(fresh, comparable(pd.read_parquet(committed)), check_exact=True)
 
 
-def test_committed_paired_study_agrees_with_its_unpaired_original():
-    """paper_kicks_human's unlimited rows are paper_kicks run for run (common random numbers; files only)."""
+@pytest.mark.parametrize(
+    ("study", "column", "value"),
+    [("paper_kicks_human", "validity.torque_limits", "human"), ("paper_kicks_mu", "validity.mu", 0.6)],
+)
+def test_committed_paired_study_agrees_with_its_unpaired_original(study, column, value):
+    """The paired studies' rows at the defaults (HUMAN limits, mu = 0.6) are paper_kicks run for run
+    (common random numbers; files only)."""
     here = ROOT / "reports" / "reproduction"
-    human = pd.read_parquet(here / "paper_kicks_human" / "results.parquet")
+    paired = pd.read_parquet(here / study / "results.parquet")
     paper = pd.read_parquet(here / "paper_kicks" / "results.parquet")
-    unlimited = human[human["controller.torque_limits"] == "none"].reset_index(drop=True)
-    for column in ("kick1_F_x", "kick2_t", "stabilized", "fall_reason", "peak_tau2"):
-        pd.testing.assert_series_equal(unlimited[column], paper[column], check_names=False)
+    defaults = paired[paired[column] == value].reset_index(drop=True)
+    assert len(defaults) == len(paper) == 1000
+    for name in (
+        "kick1_F_x",
+        "kick2_t",
+        "stabilized",
+        "success",
+        "first_violation",
+        "fall_reason",
+        "peak_tau2",
+    ):
+        pd.testing.assert_series_equal(defaults[name], paper[name], check_names=False)

@@ -284,7 +284,9 @@ def test_results_hold_one_row_per_scenario_with_values_schedule_and_metrics(stud
     assert (table["kick2_t"] > table["kick1_t"]).all()
 
 
-@pytest.mark.parametrize("chunk_size", [1, 7, 64])
+# Each parameter set of STUDY_64 holds 32 scenarios: chunks of 7 end in a chunk of 4 (a padded batch), chunks
+# of 31 in a chunk of 1 scenario; chunks of 1 (64 of them, one scenario each) take the longest.
+@pytest.mark.parametrize("chunk_size", [pytest.param(1, marks=pytest.mark.slow), 7, 31, 64])
 def test_results_are_identical_whatever_the_chunk_size(tmp_path, study_64, chunk_size):
     path, reference = study_64
     spec = load_spec(path, chunk_size=chunk_size)

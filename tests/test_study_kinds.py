@@ -3,7 +3,9 @@ the torque-limit presets, and the tables a kind refuses."""
 
 from __future__ import annotations
 
+import json
 import math
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -177,7 +179,7 @@ def test_paired_kick_study_draws_what_the_unpaired_study_drew():
 
 def test_limit_presets_name_the_human_set_and_its_multiples(tmp_path):
     spec = load_spec(STUDIES / "paper_ic_sweep_human.toml")
-    limits = {spec.parameter_set(spec.values(i)).controller.torque_limits for i in (0, 221, 442)}
+    limits = {spec.parameter_set(spec.values(i)).validity.torque_limits for i in (0, 221, 442)}
     assert limits == {HUMAN, HUMAN.scaled(2.0), None}
     assert math.isclose(HUMAN.scaled(2.0).tau1_max, 520.0)
 
@@ -198,7 +200,7 @@ runs = 1
 horizon = 0.05
 chunk_size = 22
 
-[controller]
+[validity]
 torque_limits = ["human", "none"]
 
 [initial]
@@ -206,20 +208,49 @@ family = "rigid_lean"
 com_x = {start = -0.05, stop = 0.05, step = 0.01}
 """
 
+#: The same IC sweep at three friction coefficients, the body's limits the default (HUMAN).
+MU_SWEEP = """\
+seed = 0
+runs = 1
+horizon = 0.05
+chunk_size = 33
 
-def fake_recoverable(directory: Path) -> Path:
-    """A recoverable-set results table: human [-5, 10] cm, human_2x [-6, 12] cm."""
-    rows = [
-        ("negative", "human", -0.05, -0.055),
-        ("positive", "human", 0.10, 0.105),
-        ("negative", "human_2x", -0.06, -0.065),
-        ("positive", "human_2x", 0.12, float("nan")),
-    ]
-    table = pd.DataFrame(rows, columns=["side", "recoverable.limits", "recovered", "not_found"])
+[validity]
+mu = [0.4, 0.6, 0.8]
+
+[initial]
+family = "rigid_lean"
+com_x = {start = -0.05, stop = 0.05, step = 0.01}
+"""
+
+#: Edges (side, limits, recovered, not_found [m]) of a fake recoverable set: human [-5, 10] cm,
+#: human_2x [-6, 12] cm (the forward edge at the outer point).
+EDGES = [
+    ("negative", "human", -0.05, -0.055),
+    ("positive", "human", 0.10, 0.105),
+    ("negative", "human_2x", -0.06, -0.065),
+    ("positive", "human_2x", 0.12, float("nan")),
+]
+
+
+def fake_recoverable(
+    directory: Path,
+    edges: list[tuple] = EDGES,
+    mu: list[float] | None = None,
+    manifest: dict | None = None,
+) -> Path:
+    """A recoverable-set results directory: one row per edge, ``mu`` as a validity.mu column if given."""
+    table = pd.DataFrame(edges, columns=["side", "recoverable.limits", "recovered", "not_found"])
+    if manifest is not None and "recoverable" in manifest.get("resolved", {}):
+        table = table.drop(columns="recoverable.limits")  # the limits fixed in the manifest
     table["recoverable.side"] = table["side"]
+    if mu is not None:
+        table["validity.mu"] = mu
     table["error"] = ""
     directory.mkdir(parents=True)
     table.to_parquet(directory / "results.parquet", index=False)
+    if manifest is not None:
+        (directory / "manifest.json").write_text(json.dumps(manifest))
     return directory
 
 
@@ -229,24 +260,88 @@ def test_report_draws_each_ic_sweep_inside_the_recoverable_range_of_its_limits(t
     spec = load_spec(write(tmp_path, SWEEP))
     run_study(spec, tmp_path / "ic", executor=SerialExecutor(), progress=False)
     table = pd.read_parquet(tmp_path / "ic" / "results.parquet")
-    com, limits = table["initial.com_x"], table["controller.torque_limits"]
-    # Stabilized: [-3, 3] cm with human limits, [-4, 4] cm without (written in, to test the arithmetic).
-    table["stabilized"] = np.where(limits == "human", com.abs() <= 0.0301, com.abs() <= 0.0401)
+    com, limits = table["initial.com_x"], table["validity.torque_limits"]
+    # Successes: [-3, 3] cm with human limits, [-4, 4] cm without (written in, to test the arithmetic).
+    table["success"] = np.where(limits == "human", com.abs() <= 0.0301, com.abs() <= 0.0401)
     table.to_parquet(tmp_path / "ic" / "results.parquet", index=False)
     files = write_report(tmp_path / "ic", recoverable_dir=fake_recoverable(tmp_path / "rs"))
     text = files.markdown.read_text()
     assert "## Inside the physically recoverable set" in text
+    assert "| controller's range (valid success) | recoverable range | share (valid success) |" in text
     # human: 6 cm of the 15 cm recoverable interval; none: 8 cm of the widest (human_2x, 18 cm).
     assert (
-        "| human | [-3, 3] cm | [-5.00 cm (not found at -5.50), 10.00 cm (not found at 10.50)] | 40 % |"
+        "| human | 0.6 | [-3, 3] cm | [-5.00 cm (not found at -5.50), 10.00 cm (not found at 10.50)] | 40 % |"
         in text
     )
     assert (
-        "| none | [-4, 4] cm | [-6.00 cm (not found at -6.50), 12.00 cm (outer point)] (limits human_2x"
+        "| none | 0.6 | [-4, 4] cm | [-6.00 cm (not found at -6.50), 12.00 cm (outer point)] (limits human_2x"
         in text
     )
     assert "| 44 % |" in text
+    # The fake study records no mu: taken at the default, and the report says so.
+    assert "Widths of the recoverable intervals: human, mu = 0.6 (assumed): 15 cm;" in text
+    assert "a recoverable-set study without a recorded friction coefficient is taken at the default" in text
     assert (tmp_path / "ic" / "figures" / "recoverable_ranges.png").stat().st_size > 5000
+
+
+@pytest.fixture(scope="module")
+def mu_sweep(tmp_path_factory):
+    """An IC sweep at mu 0.4, 0.6, 0.8 whose valid successes are written in: [-2, 2], [-3, 3], [-4, 4] cm.
+
+    The paper's criterion (``stabilized``) is set wider everywhere ([-5, 5] cm),
+    so a share computed on it instead of on ``success`` would differ.
+    """
+    tmp = tmp_path_factory.mktemp("mu_sweep")
+    spec = load_spec(write(tmp, MU_SWEEP))
+    run_study(spec, tmp / "ic", executor=SerialExecutor(), progress=False)
+    table = pd.read_parquet(tmp / "ic" / "results.parquet")
+    com, mu = table["initial.com_x"].abs(), table["validity.mu"]
+    edge = np.select([np.isclose(mu, 0.4), np.isclose(mu, 0.6)], [0.0201, 0.0301], 0.0401)
+    table["success"] = com <= edge
+    table["stabilized"] = True
+    table.to_parquet(tmp / "ic" / "results.parquet", index=False)
+    return tmp / "ic"
+
+
+#: Recoverable edges at the human limits: mu 0.4 [-4, 6] cm (10 cm wide), mu 0.6 [-5, 7] cm (12 cm).
+MU_EDGES = [
+    ("negative", "human", -0.04, -0.045),
+    ("positive", "human", 0.06, 0.065),
+    ("negative", "human", -0.05, -0.055),
+    ("positive", "human", 0.07, 0.075),
+]
+#: Each sweep's row when matched with its own mu's range: 4 cm of 10 cm, 6 cm of 12 cm; none at 0.8.
+#: (Matched across mu they would read 33 % and 60 %.)
+MU_ROWS = (
+    "| human | 0.4 | [-2, 2] cm | [-4.00 cm (not found at -4.50), 6.00 cm (not found at 6.50)] | 40 % |",
+    "| human | 0.6 | [-3, 3] cm | [-5.00 cm (not found at -5.50), 7.00 cm (not found at 7.50)] | 50 % |",
+    "| human | 0.8 | [-4, 4] cm | no recoverable set at mu = 0.8 and these limits | - |",
+)
+
+
+def test_report_gives_each_mu_the_share_of_its_own_mus_recoverable_range(mu_sweep, tmp_path):
+    from logbalance.reports.report import write_report
+
+    rs = fake_recoverable(tmp_path / "rs", MU_EDGES, mu=[0.4, 0.4, 0.6, 0.6])
+    text = write_report(mu_sweep, tmp_path / "out", recoverable_dir=rs).markdown.read_text()
+    for row in MU_ROWS:
+        assert row in text
+    assert "Widths of the recoverable intervals: human, mu = 0.4: 10 cm; human, mu = 0.6: 12 cm." in text
+    assert "(assumed)" not in text
+
+
+def test_cli_compares_a_mu_sweep_with_several_recoverable_studies(mu_sweep, tmp_path, capsys):
+    # One study with mu swept (a column), one with mu and the limits fixed in its manifest.
+    swept = fake_recoverable(tmp_path / "rs_mu", MU_EDGES[:2], mu=[0.4, 0.4])
+    resolved = {"validity": {"mu": 0.6}, "recoverable": {"limits": asdict(HUMAN)}}
+    fixed = fake_recoverable(tmp_path / "rs", MU_EDGES[2:], manifest={"resolved": resolved})
+    out = tmp_path / "out"
+    argv = ["report", str(mu_sweep), "--out", str(out), "--recoverable", str(swept)]
+    assert main([*argv, "--recoverable", str(fixed)]) == 0
+    text = (out / "report.md").read_text()
+    for row in MU_ROWS:
+        assert row in text
+    assert f"recoverable-set studies in `{swept}`, `{fixed}`" in text
 
 
 def test_report_of_a_recoverable_study_lists_its_edges_and_solves(tiny_recoverable):
@@ -255,7 +350,8 @@ def test_report_of_a_recoverable_study_lists_its_edges_and_solves(tiny_recoverab
     out, _ = tiny_recoverable
     text = write_report(out).markdown.read_text()
     assert text.startswith("# Recoverable-set report")
-    assert "| human | positive | 1 cm | - | " in text and "| human_2x | positive | 1 cm | - | " in text
+    assert "| human | 0.6 | positive | 1 cm | - | " in text
+    assert "| human_2x | 0.6 | positive | 1 cm | - | " in text
     assert "## Every solve" in text
 
 

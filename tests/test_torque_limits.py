@@ -10,7 +10,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 from logbalance.plants import BodyParams, equilibrium
 from logbalance.plants.human_limits import HUMAN, TorqueLimits
 from logbalance.plants.initial_conditions import rigid_lean
-from logbalance.systems.controller_params import ControllerParams
+from logbalance.systems.controller_params import ContactFilterParams, ControllerParams
 from logbalance.systems.joint_torques import JointTorques
 from logbalance.systems.simulation import BatchSimulator
 
@@ -23,8 +23,12 @@ HARD_KICK = np.array([[[0.5, 0.6, 180.0, 0.0]]])
 HARD_LEAN = 0.06  # [m], COM_x(0)
 
 
-def run_with(limits: TorqueLimits | None, x0: np.ndarray, kicks: np.ndarray | None, horizon: float = 2.0):
-    sim = BatchSimulator(body=P, controller=ControllerParams(torque_limits=limits), horizon=horizon)
+def run_with(limits: TorqueLimits | None, x0: np.ndarray, kicks: np.ndarray | None, horizon: float = 1.0):
+    """The controller's actuators saturated at ``limits``, the contact left out of its safety filter
+    (which would otherwise keep the verdict's HUMAN limits whatever ``limits`` says). The horizon
+    holds every sample at which a test's limit binds (the last at 0.73 s)."""
+    params = ControllerParams(torque_limits=limits, contact_filter=ContactFilterParams(enabled=False))
+    sim = BatchSimulator(body=P, controller=params, horizon=horizon)
     return sim.run(x0[None], kicks, record=[0]).trajectories[0]
 
 

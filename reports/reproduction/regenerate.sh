@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Regenerate the committed reproduction reports: the paper's studies, their
-# human-limit and muscle counterparts, run and reported.
+# human-limit, friction and muscle counterparts, run and reported.
 #   bash reports/reproduction/regenerate.sh                 # the simulation studies (about 10 min on 2 cores)
 #   RECOVERABLE=1 bash reports/reproduction/regenerate.sh   # and the recoverable sets (about 1.5 h on 2 cores)
 # tests/test_reproduction.py (slow) checks that a rerun gives the same numbers.
@@ -17,7 +17,7 @@ run() {  # run STUDY [report options...]
     rm -rf "$here/$study/chunks" "$here/$study/trajectories"  # the resumable run's pieces
 }
 
-for study in recoverable_set recoverable_set_muscles; do
+for study in recoverable_set recoverable_set_mu recoverable_set_muscles; do
     if [[ "${RECOVERABLE:-0}" == 1 || ! -f "$here/$study/results.parquet" ]]; then
         # results.parquet and solves.parquet hold every chunk's rows and solves.
         logbalance run "studies/$study.toml" --out "$here/$study" --force --quiet
@@ -29,6 +29,8 @@ run paper_ic_sweep --recoverable "$here/recoverable_set"
 run paper_kicks
 run paper_ic_sweep_human --recoverable "$here/recoverable_set"
 run paper_kicks_human
+run paper_ic_sweep_mu --recoverable "$here/recoverable_set" --recoverable "$here/recoverable_set_mu"
+run paper_kicks_mu
 run muscle_case1 --recoverable "$here/recoverable_set_muscles"
 run muscle_kicks
 python -m logbalance.reports.muscle_figure --com-x 0.01 --out "$here/muscle_case1/figures"
