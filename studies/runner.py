@@ -299,7 +299,10 @@ def run_chunk(spec: StudySpec, chunk: Chunk) -> ChunkResult:
     table = inputs.table
     trajectories: list[tuple[int, pd.DataFrame]] = []
     if ok:
-        sim, lock = simulator_for(inputs.parameters, chunk.batch_size, spec.max_kicks)
+        try:
+            sim, lock = simulator_for(inputs.parameters, chunk.batch_size, spec.max_kicks)
+        except SystemExit as err:  # Drake's Riccati solver aborts so; the executors catch Exception
+            raise RuntimeError(f"the closed loop could not be built for this parameter set: {err}") from None
         wanted = set(spec.record.scenarios)
         record = [k for k, j in enumerate(ok) if chunk.scenarios[j] in wanted]
         with lock:

@@ -495,6 +495,19 @@ def test_an_unreachable_drawn_lean_is_an_error_row_not_a_crash(tmp_path):
     assert table.loc[~bad, "fall_reason"].ne("error").all()
 
 
+def test_a_design_drake_aborts_on_becomes_error_rows_and_a_finished_manifest(tmp_path):
+    """An ankle gain of 1e300 makes Drake's Riccati solver abort (SystemExit, which `except
+    Exception` would not catch): every scenario is an error row naming the build, the run ends."""
+    text = TINY + "[controller.ankle]\nkp = 1e300\n"
+    spec = parse_spec(tomllib.loads(text), "abort.toml")
+    with SerialExecutor() as executor:
+        outcome = run_study(spec, tmp_path / "out", executor=executor, progress=False)
+    table = results(tmp_path / "out")
+    assert len(table) == outcome.counts["errors"] > 0
+    assert table["error"].str.contains("the closed loop could not be built").all()
+    assert json.loads((tmp_path / "out" / "manifest.json").read_text())["status"] == "complete"
+
+
 # ------------------------------------------------------------------ end to end
 
 
