@@ -13,9 +13,9 @@ slipping or lifting off, and accepts any torque and any posture. A run is
 Each limit has a *margin* in its own unit (N, N, m, N m, N m, rad), positive
 inside and negative outside; ``margins`` computes them and is the one
 definition of what is valid, used by the fall monitor (at every control
-sample, both ends of each period) and by the torque controller's safety
-filter (``systems.safety_filter``), which keeps the contact's conditions with
-a margin of its own. A run *succeeds* when it is stabilized (the paper's
+sample, both ends of each period). The torque controller's safety filter
+(``systems.safety_filter``) keeps the same limits, read from the same
+``ValidityLimits``, with margins of its own on friction and normal force. A run *succeeds* when it is stabilized (the paper's
 criterion, ``systems.simulation.StabilizationCriterion``) and valid.
 
 Friction coefficient: static friction of a rubber shoe sole on dry wood is
