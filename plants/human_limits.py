@@ -41,6 +41,11 @@ JOINT_LIMIT_NAMES = (
 )
 
 
+#: The rows of ``JointRanges.linear_bounds`` that bound the body's joints (dorsiflexion,
+#: plantarflexion, hip extension, hip flexion); rows 0-1 bound the foot tilt, the controller's.
+JOINT_ROWS = slice(2, 6)
+
+
 @dataclass(frozen=True)
 class JointRanges:
     """Anatomical ranges of motion, as bounds on the paper's global angles [rad].

@@ -15,8 +15,9 @@ inside and negative outside; ``margins`` computes them and is the one
 definition of what is valid, used by the fall monitor (at every control
 sample, both ends of each period). The torque controller's safety filter
 (``systems.safety_filter``) keeps the same limits, read from the same
-``ValidityLimits``, with margins of its own on friction and normal force. A run *succeeds* when it is stabilized (the paper's
-criterion, ``systems.simulation.StabilizationCriterion``) and valid.
+``ValidityLimits``, with margins of its own on friction and normal force. A
+run *succeeds* when it is stabilized (the paper's criterion,
+``systems.simulation.StabilizationCriterion``) and valid.
 
 Friction coefficient: static friction of a rubber shoe sole on dry wood is
 about 0.5-0.8 (e.g. Grönqvist et al. 1989, Ergonomics 32:979; the
@@ -32,13 +33,22 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from logbalance.plants.body_params import BodyParams
-from logbalance.plants.human_limits import HUMAN, JointRanges, TorqueLimits
+from logbalance.plants.human_limits import HUMAN, JOINT_ROWS, JointRanges, TorqueLimits
 from logbalance.plants.validation import check_fields
 
 #: The limits of the verdict, in the order their margins are stacked.
 LIMIT_NAMES = ("friction", "normal_force", "contact_on_foot", "tau1", "tau2", "joint_range")
 #: Result columns of the worst margin of each limit over a run.
 MARGIN_COLUMNS = tuple(f"margin_{name}" for name in LIMIT_NAMES)
+#: The unit of each limit's margin.
+MARGIN_UNITS = {
+    "friction": "N",
+    "normal_force": "N",
+    "contact_on_foot": "m",
+    "tau1": "N m",
+    "tau2": "N m",
+    "joint_range": "rad",
+}
 
 
 @dataclass(frozen=True)
@@ -102,9 +112,9 @@ def margins(
         out[:, 4] = np.minimum(tau[:, 1] - lo[1], hi[1] - tau[:, 1])
     if limits.joint_ranges is not None:
         a, ub = limits.joint_ranges.linear_bounds()
-        # Rows 2-5 are the joints (dorsiflexion, plantarflexion, hip extension, flexion).
-        excess = [ub[i] - (a[i, 0] * q[:, 0] + a[i, 1] * q[:, 1] + a[i, 2] * q[:, 2]) for i in range(2, 6)]
-        out[:, 5] = np.minimum.reduce(excess)
+        a, ub = a[JOINT_ROWS], ub[JOINT_ROWS]
+        inside = [ub[i] - (a[i, 0] * q[:, 0] + a[i, 1] * q[:, 1] + a[i, 2] * q[:, 2]) for i in range(len(ub))]
+        out[:, 5] = np.minimum.reduce(inside)
     # A non-finite state or force is outside every limit it feeds.
     return np.where(np.isnan(out), -np.inf, out)
 

@@ -26,6 +26,7 @@ import pandas as pd
 from scipy import special, stats
 
 from logbalance.plants.human_limits import HUMAN, TorqueLimits
+from logbalance.plants.validity import LIMIT_NAMES, MARGIN_UNITS
 
 #: The harness's fall_reason for a scenario that raised instead of running.
 ERROR_REASON = "error"
@@ -33,17 +34,9 @@ ERROR_REASON = "error"
 VALID_SUCCESS = "success"
 #: The paper's criterion alone: no contact or torque limit checked.
 PAPER_CRITERION = "stabilized"
-#: The limits of the validity verdict, as the results' first_violation names them.
-LIMITS = ("friction", "normal_force", "contact_on_foot", "tau1", "tau2", "joint_range")
-#: Unit of each limit's margin column margin_<limit>.
-MARGIN_UNITS = {
-    "friction": "N",
-    "normal_force": "N",
-    "contact_on_foot": "m",
-    "tau1": "N m",
-    "tau2": "N m",
-    "joint_range": "rad",
-}
+#: The limits of the validity verdict, as the results' first_violation names them (plants.validity,
+#: which also gives MARGIN_UNITS, the unit of each margin_<limit> column).
+LIMITS = LIMIT_NAMES
 _KICK_FORCE = re.compile(r"^kick(\d+)_F_x$")
 #: The raw columns criterion_sensitivity re-applies the criterion from.
 CRITERION_COLUMNS = (

@@ -38,7 +38,7 @@ import numpy as np
 from logbalance.plants import dynamics
 from logbalance.plants import validity as vl
 from logbalance.plants.body_params import BodyParams
-from logbalance.plants.human_limits import JointRanges
+from logbalance.plants.human_limits import JOINT_ROWS, JointRanges
 from logbalance.systems.batched import BatchedSystem, apply_gain
 
 FALL_REASONS = (
@@ -158,9 +158,7 @@ def fall_reason(x: np.ndarray, contact: np.ndarray, body: BodyParams, criteria: 
         joints = np.zeros((len(x), 4), dtype=bool)
     else:
         a, ub = criteria.joint_ranges.linear_bounds()
-        # Rows 2-5: dorsiflexion, plantarflexion, hip extension, hip flexion (rows 0-1, the foot
-        # tilt, bound the controller's target, not the body).
-        joints = apply_gain(a[2:], x[:, :3]) > ub[2:]
+        joints = apply_gain(a[JOINT_ROWS], x[:, :3]) > ub[JOINT_ROWS]
     f_n, s = contact[:, 0], contact[:, 3]
     finite = np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(contact), axis=1)
     rate = np.max(np.abs(x[:, 3:]), axis=1)

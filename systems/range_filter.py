@@ -38,10 +38,8 @@ import numpy as np
 
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
-from logbalance.plants.human_limits import JointRanges
+from logbalance.plants.human_limits import JOINT_ROWS, JointRanges
 
-#: The joint rows of JointRanges.linear_bounds (dorsiflexion, plantarflexion, hip extension, flexion).
-JOINT_ROWS = slice(2, 6)
 #: Stand-in for an absent torque bound [N m]: far outside any torque the controller commands.
 UNBOUNDED = 1e9
 #: Slack within which a candidate counts as meeting a row, in the program's scaled units (N m / scale).
@@ -49,15 +47,22 @@ FEASIBILITY_TOL = 1e-7
 
 
 def barrier_rows(
-    x: np.ndarray, body: BodyParams, ranges: JointRanges, rate: float, margin: float
+    x: np.ndarray,
+    body: BodyParams,
+    ranges: JointRanges,
+    rate: float,
+    margin: float,
+    affine: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(G, b), shapes (N, 4, 2) and (N, 4): the barrier conditions as G tau <= b [N m].
 
     x is (N, 6) [theta, alpha, beta, rates]; rows in the order of
-    ``JointRanges.linear_bounds``' joint rows.
+    ``JointRanges.linear_bounds``' joint rows. ``affine`` is
+    ``dynamics.affine_in_torques`` at x (q'' at tau = 0, d q''/d tau_k),
+    computed here when not given.
     """
     q, v = x[:, :3], x[:, 3:]
-    drift, per_tau1, per_tau2 = dynamics.affine_in_torques(q, v, body)  # q'' at tau = 0, d q''/d tau_k
+    drift, per_tau1, per_tau2 = dynamics.affine_in_torques(q, v, body) if affine is None else affine
     n = x.shape[0]
     a, ub = ranges.linear_bounds()
     s, limit = a[JOINT_ROWS], ub[JOINT_ROWS] - margin

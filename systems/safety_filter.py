@@ -51,17 +51,22 @@ from logbalance.systems.range_filter import barrier_rows, nearest_feasible
 
 
 def contact_rows(
-    x: np.ndarray, body: BodyParams, mu: float, min_normal_force: float
+    x: np.ndarray,
+    body: BodyParams,
+    mu: float,
+    min_normal_force: float,
+    affine: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(G, b), shapes (N, 3, 2) and (N, 3): F_n >= min_normal_force and |F_t| <= mu F_n as G tau <= b.
 
     x is (N, 6) [theta, alpha, beta, rates]; rows in N: -F_n <= -F_min,
     F_t - mu F_n <= 0, -F_t - mu F_n <= 0, with F_n, F_t the log's force on
-    the foot [N] under torques tau and no hip force.
+    the foot [N] under torques tau and no hip force. ``affine`` is
+    ``dynamics.affine_in_torques`` at x, computed here when not given.
     """
     q, v = x[:, :3], x[:, 3:]
     theta = q[:, 0]
-    drift, per_tau1, per_tau2 = dynamics.affine_in_torques(q, v, body)
+    drift, per_tau1, per_tau2 = dynamics.affine_in_torques(q, v, body) if affine is None else affine
     no_force = np.zeros((len(x), 2))
     at_rest = np.zeros_like(v)
     weight = body.total_mass * body.g
@@ -118,11 +123,13 @@ class SafetyFilter(BatchedSystem):
         def filtered(context):
             x = self.read(context, "state")
             command = np.clip(interleave(self.read(context, "tau1"), self.read(context, "tau2")), lo, hi)
+            # q'' affine in the torques at the sample: one solve serves both levels' rows.
+            affine = dynamics.affine_in_torques(x[:, :3], x[:, 3:], body)
             levels = []
             if contact.enabled:
-                levels.append(contact_rows(x, body, mu_c, f_min_c))
+                levels.append(contact_rows(x, body, mu_c, f_min_c, affine))
             if range_params.enabled:
-                levels.append(barrier_rows(x, body, ranges, range_params.rate, range_params.margin))
+                levels.append(barrier_rows(x, body, ranges, range_params.rate, range_params.margin, affine))
             return nearest_feasible(command, levels, lo, hi, scale)
 
         self.declare_direct_outputs((("tau1", 1), ("tau2", 1)), filtered, ("tau1", "tau2", "state"))

@@ -98,3 +98,8 @@ def test_a_run_that_slips_is_stabilized_by_the_papers_criterion_but_not_a_succes
     row = sim.run(rigid_lean(-0.01, P)[None]).metrics.iloc[0]
     assert row.stabilized and not row.valid and not row.success
     assert row.first_violation == "friction"
+
+
+def test_every_limit_has_a_margin_column_and_a_unit():
+    assert set(vl.MARGIN_UNITS) == set(vl.LIMIT_NAMES)
+    assert vl.MARGIN_COLUMNS == tuple(f"margin_{name}" for name in vl.LIMIT_NAMES)
