@@ -56,6 +56,9 @@ FALL_REASONS = (
 TRANSITIONS = ((1, 2), (1, 3), (2, 1), (2, 3), (3, 1), (3, 2))
 TRANSITION_COUNTS = tuple(f"switches_{a}{b}" for a, b in TRANSITIONS)
 
+#: Metrics of the time [s] each validity limit was first violated (NaN: never), in LIMIT_NAMES order.
+FIRST_VIOLATION_TIMES = tuple(f"first_{name}" for name in vl.LIMIT_NAMES)
+
 #: Per-instance layout of the monitor's discrete state.
 METRICS = (
     "fallen",
@@ -95,7 +98,7 @@ METRICS = (
     "com_x_sign",
     "samples",
     *vl.MARGIN_COLUMNS,
-    *(f"first_{name}" for name in vl.LIMIT_NAMES),
+    *FIRST_VIOLATION_TIMES,
 )
 M = {name: i for i, name in enumerate(METRICS)}
 #: |COM_x| [m] within which a run counts as settled, for ``settle_time``.
@@ -148,7 +151,7 @@ def _initial_metrics(n: int) -> np.ndarray:
     m[:, M["theta_min"]] = np.inf
     m[:, M["theta_max"]] = -np.inf
     m[:, [M[c] for c in vl.MARGIN_COLUMNS]] = np.inf
-    m[:, [M[f"first_{name}"] for name in vl.LIMIT_NAMES]] = np.nan
+    m[:, [M[c] for c in FIRST_VIOLATION_TIMES]] = np.nan
     return m
 
 
@@ -254,8 +257,8 @@ class FallMonitor(BatchedSystem):
             )
             at_start = vl.margins(p[:, :3], start_contact, tau[started], body, limits)
             worst[started] = np.minimum(worst[started], at_start)
-        for j, name in enumerate(vl.LIMIT_NAMES):
-            column, first = M[vl.MARGIN_COLUMNS[j]], M[f"first_{name}"]
+        for j, (margin, first_time) in enumerate(zip(vl.MARGIN_COLUMNS, FIRST_VIOLATION_TIMES, strict=True)):
+            column, first = M[margin], M[first_time]
             m[live, column] = np.minimum(m[live, column], worst[live, j])
             new = live & (worst[:, j] < 0) & np.isnan(m[:, first])
             m[new, first] = t

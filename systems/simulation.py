@@ -24,7 +24,14 @@ from logbalance.plants.human_on_log import COM_NAMES, CONTACT_NAMES, STATE_NAMES
 from logbalance.plants.validation import check_choice
 from logbalance.systems.closed_loop import build_closed_loop
 from logbalance.systems.controller_params import ControllerParams
-from logbalance.systems.fall_monitor import FALL_REASONS, METRICS, TRANSITION_COUNTS, FallCriteria, M
+from logbalance.systems.fall_monitor import (
+    FALL_REASONS,
+    FIRST_VIOLATION_TIMES,
+    METRICS,
+    TRANSITION_COUNTS,
+    FallCriteria,
+    M,
+)
 from logbalance.systems.muscle_controller_params import MuscleControl
 
 INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
@@ -269,7 +276,7 @@ class BatchSimulator:
         sup = self.controller.supervisor
         com_band = sup.com_enter_case2 if s.com_band is None else s.com_band
         beta_band = sup.beta_enter_case3 if s.beta_band is None else s.beta_band
-        first_times = metrics[:, [M[f"first_{name}"] for name in vl.LIMIT_NAMES]]
+        first_times = metrics[:, [M[c] for c in FIRST_VIOLATION_TIMES]]
         table = pd.DataFrame(metrics, columns=METRICS).drop(
             columns=[
                 "prev_case",
@@ -278,7 +285,7 @@ class BatchSimulator:
                 "case2_episode_kicked",
                 "com_x_sign",
                 "samples",
-                *(f"first_{name}" for name in vl.LIMIT_NAMES),
+                *FIRST_VIOLATION_TIMES,
             ]
         )
         table["fallen"] = table["fallen"].astype(bool)
