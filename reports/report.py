@@ -38,6 +38,7 @@ import numpy as np
 import pandas as pd
 
 from logbalance.plants.human_limits import HUMAN, HUMAN_PER_LEG
+from logbalance.plants.validity import ValidityLimits
 from logbalance.reports import figures
 from logbalance.reports import recoverable as rec
 from logbalance.reports import statistics as st
@@ -644,14 +645,14 @@ def _criterion_section(doc: Doc, parts: _Parts, manifest: dict[str, Any]) -> Non
 
 def _friction(parts: _Parts, manifest: dict[str, Any]) -> tuple[float | pd.Series, str]:
     """The friction coefficient [1] of the runs, and where it came from: validity.mu (body.mu in
-    tables and manifests from before the verdict), per run where swept, else 0.6."""
+    tables and manifests from before the verdict), per run where swept, else ValidityLimits' default."""
     for key in ("validity.mu", "body.mu"):
         if key in parts.rows:
             return parts.rows[key].astype(float), f"the swept {key} of each run"
         value = lookup(manifest, key)
         if isinstance(value, int | float) and not isinstance(value, bool):
             return float(value), f"the manifest's {key}"
-    return 0.6, "the default 0.6"
+    return ValidityLimits.mu, f"the default {ValidityLimits.mu:g}"
 
 
 def _assumption_section(doc: Doc, parts: _Parts, manifest: dict[str, Any]) -> None:

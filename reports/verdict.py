@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from logbalance.plants.human_limits import JointRanges
+from logbalance.plants.validity import ValidityLimits
 from logbalance.reports import recoverable as rec
 from logbalance.reports import statistics as st
 from logbalance.reports.study_files import lookup
@@ -159,8 +160,10 @@ def _bound_text(value: Any, source: str, name: str, default: float, fmt: str) ->
     return fmt.format(f"{number if number is not None else default:g}")
 
 
-#: The keys of the manifest's validity table.
-_LIMIT_KEYS = ("mu", "min_normal_force", "torque_limits", "joint_ranges")
+#: The keys of the manifest's validity table: ValidityLimits' fields.
+_LIMIT_KEYS = tuple(f.name for f in dataclasses.fields(ValidityLimits))
+#: The simulator's default limits, named where a manifest does not give them.
+_DEFAULT = ValidityLimits()
 
 
 def validity_limits(manifest: dict[str, Any], rows: pd.DataFrame) -> str:
@@ -179,8 +182,10 @@ def validity_limits(manifest: dict[str, Any], rows: pd.DataFrame) -> str:
     """
     found = {key: spec_value(manifest, rows, f"validity.{key}") for key in _LIMIT_KEYS}
     words = {
-        "mu": _bound_text(*found["mu"], "mu", 0.6, "friction mu = {}"),
-        "min_normal_force": _bound_text(*found["min_normal_force"], "min_normal_force", 0.0, "F_n >= {} N"),
+        "mu": _bound_text(*found["mu"], "mu", _DEFAULT.mu, "friction mu = {}"),
+        "min_normal_force": _bound_text(
+            *found["min_normal_force"], "min_normal_force", _DEFAULT.min_normal_force, "F_n >= {} N"
+        ),
         "torque_limits": _torque_text(*found["torque_limits"]),
         "joint_ranges": _ranges_text(*found["joint_ranges"]),
     }
