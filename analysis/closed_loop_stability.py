@@ -25,9 +25,9 @@ from pydrake.systems.framework import Diagram
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import linearize_at_equilibrium
-from logbalance.systems.controller_params import ControllerParams
-from logbalance.systems.design_models import zoh_discretization
-from logbalance.systems.switched_controller import build_switched_controller
+from logbalance.systems.torque_controller.controller_params import ControllerParams
+from logbalance.systems.torque_controller.design_models import zoh_discretization
+from logbalance.systems.torque_controller.switched_controller import build_switched_controller
 
 
 @dataclass(frozen=True)

@@ -25,9 +25,9 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from logbalance.analysis.closed_loop_stability import SampledDataStability
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
-from logbalance.systems.controller_params import ControllerParams
-from logbalance.systems.muscle_closed_loop import build_muscle_closed_loop
-from logbalance.systems.muscle_controller_params import MuscleControl
+from logbalance.systems.loop.muscle_closed_loop import build_muscle_closed_loop
+from logbalance.systems.muscle_controller.muscle_controller_params import MuscleControl
+from logbalance.systems.torque_controller.controller_params import ControllerParams
 
 
 def muscle_loop_stability(

@@ -21,13 +21,13 @@ from importlib.metadata import version
 import numpy as np
 from study_throughput import scenarios  # the same scenarios as the throughput benchmark (this folder)
 
-from logbalance.systems.controller_params import (
+from logbalance.systems.loop.simulation import BatchSimulator
+from logbalance.systems.torque_controller.controller_params import (
     CaptureFilterParams,
     ContactFilterParams,
     ControllerParams,
     RangeFilterParams,
 )
-from logbalance.systems.simulation import BatchSimulator
 
 
 def main() -> None:

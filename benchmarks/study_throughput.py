@@ -34,7 +34,7 @@ from logbalance.studies.executors import LocalExecutor
 from logbalance.studies.runner import run_study
 from logbalance.studies.scenarios import KickProtocol, kick_schedule
 from logbalance.studies.spec import load_spec
-from logbalance.systems.simulation import BatchSimulator
+from logbalance.systems.loop.simulation import BatchSimulator
 
 STUDY = Path(__file__).resolve().parents[1] / "studies" / "paper_kicks.toml"
 SEED = 867

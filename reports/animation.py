@@ -37,9 +37,9 @@ from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from logbalance.plants.body_params import BodyParams
+from logbalance.plants.geometry import add_scene
 from logbalance.plants.human_on_log import STATE_NAMES
-from logbalance.reports.mcap_log import atomic_output
-from logbalance.reports.scene import add_scene
+from logbalance.results.atomic import atomic_output
 
 #: Camera on the paper's viewing side (world -y; see ``scene``) [m], and its target [m].
 CAMERA_POSITION = (0.4, -1.7, 0.9)

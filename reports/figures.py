@@ -22,7 +22,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from logbalance.reports import statistics as st
-from logbalance.reports.mcap_log import atomic_output
+from logbalance.results.atomic import atomic_output
 
 #: The paper's stabilizable initial COM_x range [m] (its Section V).
 PAPER_COM_RANGE = (-0.05, 0.096)

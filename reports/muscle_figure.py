@@ -27,9 +27,9 @@ from matplotlib.figure import Figure
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.initial_conditions import rigid_lean
 from logbalance.reports.figures import save
-from logbalance.systems.controller_params import ControllerParams
-from logbalance.systems.muscle_controller_params import MuscleControl
-from logbalance.systems.simulation import BatchSimulator
+from logbalance.systems.loop.simulation import BatchSimulator
+from logbalance.systems.muscle_controller.muscle_controller_params import MuscleControl
+from logbalance.systems.torque_controller.controller_params import ControllerParams
 
 ANGLE_STYLE = {"theta": "tab:blue", "alpha": "tab:orange", "beta": "tab:purple"}
 MUSCLE_STYLE = {"1": "tab:blue", "2": "tab:orange", "3": "tab:green", "4": "tab:red"}

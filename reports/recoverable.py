@@ -33,7 +33,7 @@ from logbalance.plants.limit_presets import TORQUE_LIMIT_PRESETS
 from logbalance.plants.validity import ValidityLimits
 from logbalance.reports import statistics as st
 from logbalance.reports.figures import save
-from logbalance.reports.study_files import Study, lookup
+from logbalance.results.study_files import Study, lookup
 
 SIDE, LIMITS = "recoverable.side", "recoverable.limits"
 #: Column of a simulation study's torque-limit sweep: the body's limits the verdict checks.

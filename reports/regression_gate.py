@@ -24,7 +24,7 @@ from pathlib import Path
 import pandas as pd
 
 from logbalance.reports.statistics import VALID_SUCCESS, success_mask, usable, wilson_interval
-from logbalance.reports.study_files import read_json_object
+from logbalance.results.study_files import read_json_object
 
 #: The baseline's "criterion": valid success (the results' success column).
 CRITERION = "valid"

@@ -44,10 +44,10 @@ from logbalance.reports import recoverable as rec
 from logbalance.reports import statistics as st
 from logbalance.reports import verdict as vd
 from logbalance.reports.document import Doc, cm, num, rate_text, to_html, to_markdown, torques_text
-from logbalance.reports.mcap_log import atomic_output
-from logbalance.reports.study_files import MANIFEST, RESULTS, TRAJECTORIES, Study, load_study, lookup
-from logbalance.systems.controller_params import SupervisorParams
-from logbalance.systems.fall_monitor import SETTLE_BAND
+from logbalance.results.atomic import atomic_output
+from logbalance.results.study_files import MANIFEST, RESULTS, TRAJECTORIES, Study, load_study, lookup
+from logbalance.systems.loop.fall_monitor import SETTLE_BAND
+from logbalance.systems.torque_controller.controller_params import SupervisorParams
 
 __all__ = ["ReportFiles", "Study", "load_study", "lookup", "swept_columns", "write_report"]
 
@@ -829,8 +829,8 @@ def _trajectory_section(doc: Doc, study: Study, scenario: int | None, fig_dir: P
                 f"{study.directory}: scenario {scenario} asked for, but there is no {TRAJECTORIES}"
             )
         return []
-    from logbalance.reports.mcap_log import read_mcap
     from logbalance.reports.trajectory_figure import plot_trajectory
+    from logbalance.results.mcap_log import read_mcap
 
     by_id = {int(t.attrs["scenario"]): t for t in read_mcap(study.trajectories)}
     if not by_id:

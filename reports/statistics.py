@@ -1,7 +1,7 @@
 """Statistics of a study's results table: success rates with intervals, fits, ranges, checks.
 
 Pure functions on the results DataFrame of a study (one row per scenario; the
-metric columns of ``logbalance.systems.simulation.BatchSimulator.run`` and
+metric columns of ``logbalance.systems.loop.simulation.BatchSimulator.run`` and
 the swept columns named by dotted spec path). Nothing here simulates or
 recomputes physics: every number is read or counted from the table.
 

@@ -29,7 +29,7 @@ from logbalance.plants.human_limits import JointRanges
 from logbalance.plants.validity import ValidityLimits
 from logbalance.reports import recoverable as rec
 from logbalance.reports import statistics as st
-from logbalance.reports.study_files import lookup
+from logbalance.results.study_files import lookup
 
 NO_VERDICT = "no validity verdict in this study's results (produced before the verdict existed)"
 #: The paper's kick protocol (its Section V): spec key, value, unit.

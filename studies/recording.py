@@ -30,7 +30,7 @@ def record_outcomes(spec: StudySpec, out: str | Path, n: int) -> Path | None:
 
     Returns the log's path, or None when no scenario qualifies.
     """
-    from logbalance.reports.mcap_log import read_mcap, write_mcap
+    from logbalance.results.mcap_log import read_mcap, write_mcap
 
     if n < 1:
         raise ValueError(f"--record {n}: must be at least 1")

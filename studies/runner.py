@@ -54,7 +54,7 @@ from logbalance.studies.scenarios import (
     stack_kicks,
 )
 from logbalance.studies.spec import ParameterSet, StudySpec
-from logbalance.systems.simulation import BatchSimulator
+from logbalance.systems.loop.simulation import BatchSimulator
 
 MANIFEST_VERSION = 1
 #: Parquet schema-metadata key of a chunk file's JSON record.
@@ -754,7 +754,7 @@ def _store(out: Path, spec: StudySpec, outcome: Outcome, session: str) -> dict[s
     chunk: Chunk = outcome.item
     result = outcome.result if outcome.result is not None else error_result(spec, chunk, outcome.error)
     if result.trajectories:
-        from logbalance.reports.mcap_log import write_mcap
+        from logbalance.results.mcap_log import write_mcap
 
         (out / "trajectories").mkdir(exist_ok=True)
         path = out / "trajectories" / f"chunk_{chunk.index:05d}.mcap"
@@ -808,7 +808,7 @@ def merge_trajectories(out: Path, records: list[dict[str, Any]]) -> Path | None:
     ]
     if not paths:
         return None
-    from logbalance.reports.mcap_log import read_mcap, write_mcap
+    from logbalance.results.mcap_log import read_mcap, write_mcap
 
     frames = [frame for p in paths for frame in read_mcap(p)]
     bodies = {json.dumps(f.attrs["body"], sort_keys=True) for f in frames}

@@ -87,10 +87,10 @@ from logbalance.studies.scenarios import (
     initial_state,
     scenario_values,
 )
-from logbalance.systems.controller_params import ControllerParams
-from logbalance.systems.fall_monitor import FallCriteria
-from logbalance.systems.muscle_controller_params import MuscleControl
-from logbalance.systems.simulation import BatchSimulator, IntegratorParams, StabilizationCriterion
+from logbalance.systems.loop.fall_monitor import FallCriteria
+from logbalance.systems.loop.simulation import BatchSimulator, IntegratorParams, StabilizationCriterion
+from logbalance.systems.muscle_controller.muscle_controller_params import MuscleControl
+from logbalance.systems.torque_controller.controller_params import ControllerParams
 
 #: The spelling of None for optional fields.
 NONE = "none"

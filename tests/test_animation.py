@@ -24,10 +24,10 @@ from pydrake.systems.framework import DiagramBuilder
 
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
+from logbalance.plants.geometry import FOOT_THICKNESS, add_scene, stick_figure
 from logbalance.plants.human_on_log import STATE_NAMES, HumanOnLog
 from logbalance.reports.animation import external_references
 from logbalance.reports.render_check import chromium_path, render_html
-from logbalance.reports.scene import FOOT_THICKNESS, add_scene, stick_figure
 
 BODY = BodyParams()
 DURATION = 1.0  # s

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from logbalance.plants import BodyParams, dynamics, equilibrium
-from logbalance.systems.capture_filter import CaptureFilter, capture_tau2, xcom_rate_affine
-from logbalance.systems.controller_params import CaptureFilterParams
-from logbalance.systems.design_models import paper_constants
+from logbalance.systems.torque_controller.capture_filter import CaptureFilter, capture_tau2, xcom_rate_affine
+from logbalance.systems.torque_controller.controller_params import CaptureFilterParams
+from logbalance.systems.torque_controller.design_models import paper_constants
 
 P = BodyParams()
 OMEGA0 = paper_constants(P).omega0
@@ -117,8 +117,8 @@ def test_filter_leaves_an_xcom_beyond_max_xcom_to_case3():
 
 
 def test_capture_filter_is_on_by_default_and_leaves_the_diagram_when_off():
-    from logbalance.systems.controller_params import ControllerParams
-    from logbalance.systems.switched_controller import build_switched_controller
+    from logbalance.systems.torque_controller.controller_params import ControllerParams
+    from logbalance.systems.torque_controller.switched_controller import build_switched_controller
 
     def names(params):
         return {s.get_name() for s in build_switched_controller(body=P, params=params).GetSystems()}

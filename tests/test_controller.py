@@ -14,7 +14,9 @@ from logbalance.analysis.closed_loop_stability import sampled_data_stability
 from logbalance.plants import BodyParams, dynamics, equilibrium
 from logbalance.plants.human_limits import JointRanges, joint_range_violation
 from logbalance.plants.initial_conditions import foot_roll, initial_state, rigid_lean
-from logbalance.systems.controller_params import (
+from logbalance.systems.loop.fall_monitor import TRANSITIONS
+from logbalance.systems.loop.simulation import BatchSimulator
+from logbalance.systems.torque_controller.controller_params import (
     AnklePIDParams,
     CaptureFilterParams,
     Case1Params,
@@ -25,18 +27,20 @@ from logbalance.systems.controller_params import (
     RangeFilterParams,
     SupervisorParams,
 )
-from logbalance.systems.design_models import linearized_constants, lqr_gains, paper_constants
-from logbalance.systems.fall_monitor import TRANSITIONS
-from logbalance.systems.flat_ground_baseline import build_flat_ground_controller
-from logbalance.systems.foot_angle import (
+from logbalance.systems.torque_controller.design_models import (
+    linearized_constants,
+    lqr_gains,
+    paper_constants,
+)
+from logbalance.systems.torque_controller.flat_ground_baseline import build_flat_ground_controller
+from logbalance.systems.torque_controller.foot_angle import (
     ankle_range_bounds,
     com_to_foot_angle,
     contact_to_foot_angle,
     limit_to_ankle_range,
 )
-from logbalance.systems.simulation import BatchSimulator
-from logbalance.systems.supervisor import next_case
-from logbalance.systems.switched_controller import build_switched_controller
+from logbalance.systems.torque_controller.supervisor import next_case
+from logbalance.systems.torque_controller.switched_controller import build_switched_controller
 
 P = BodyParams()
 
@@ -74,7 +78,7 @@ def test_lqr_gain_matches_closed_form_for_double_integrator():
 
 
 def test_each_case_model_is_stabilized_by_its_gain():
-    from logbalance.systems.design_models import case1_model, case2_model, case3_model
+    from logbalance.systems.torque_controller.design_models import case1_model, case2_model, case3_model
 
     g = lqr_gains(P, ControllerParams(case1=Case1Params(design="pendulum")))
     for model, k in ((case1_model, g.case1), (case2_model, g.case2), (case3_model, g.case3)):
@@ -85,7 +89,7 @@ def test_each_case_model_is_stabilized_by_its_gain():
 def test_inner_loop_gain_is_drakes_discrete_lqr_and_stabilizes_its_model():
     from pydrake.systems.controllers import DiscreteTimeLinearQuadraticRegulator
 
-    from logbalance.systems.design_models import (
+    from logbalance.systems.torque_controller.design_models import (
         INNER_LOOP_STATE_WEIGHT,
         case1_inner_loop_model,
         feature_jacobian,
@@ -113,7 +117,7 @@ def test_inner_loop_gain_is_drakes_discrete_lqr_and_stabilizes_its_model():
 
 def test_inner_loop_model_matches_the_diagrams_own_sampled_loop():
     """The hand-built Case 1 model (no integral) has the eigenvalues of the Diagram's loop at ki = 0."""
-    from logbalance.systems.design_models import case1_inner_loop_model, feature_jacobian
+    from logbalance.systems.torque_controller.design_models import case1_inner_loop_model, feature_jacobian
 
     params = ControllerParams(ankle=AnklePIDParams(kp=300.0, ki=0.0, kd=35.0))
     a, b = case1_inner_loop_model(P, params)
@@ -127,7 +131,7 @@ TORSO = Case2Params(model="torso", q_beta=1e4, q_beta_dot=1e4, contact_ratio=1.5
 
 
 def test_case2_torso_model_gain_is_drakes_lqr_on_the_augmented_model():
-    from logbalance.systems.design_models import case2_model, case3_model
+    from logbalance.systems.torque_controller.design_models import case2_model, case3_model
 
     g = lqr_gains(P, ControllerParams(case2=TORSO))
     k = g.constants
@@ -299,7 +303,7 @@ def test_supervisor_dwell_times_hold_cases_2_and_3():
 def test_supervisor_counts_the_dwell_in_its_state():
     from pydrake.systems.analysis import Simulator
 
-    from logbalance.systems.supervisor import CaseSupervisor
+    from logbalance.systems.torque_controller.supervisor import CaseSupervisor
 
     sup = CaseSupervisor(P, SupervisorParams(dwell_case3=0.005), 1e-3)
     simulator = Simulator(sup)

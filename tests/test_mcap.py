@@ -26,17 +26,17 @@ from pydrake.systems.primitives import LogVectorOutput
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import COM_NAMES, CONTACT_NAMES, STATE_NAMES, HumanOnLog
-from logbalance.reports import mcap_log
-from logbalance.reports.mcap_log import (
+from logbalance.reports.replay import replay
+from logbalance.reports.trajectory_figure import CASE_COLORS, case_spans, plot_trajectory
+from logbalance.results import mcap_log
+from logbalance.results.mcap_log import (
     CHANNELS,
     SCENE_ENTITIES,
     TRAJECTORY_COLUMNS,
     read_mcap,
-    replay,
     topic,
     write_mcap,
 )
-from logbalance.reports.trajectory_figure import CASE_COLORS, case_spans, plot_trajectory
 
 BODY = BodyParams()
 DURATION = 1.0  # s

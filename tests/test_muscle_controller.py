@@ -14,12 +14,16 @@ from logbalance.plants.body_params import BodyParams
 from logbalance.plants.initial_conditions import rigid_lean
 from logbalance.plants.muscle_actuators import muscle_forces
 from logbalance.plants.muscle_params import MuscleParams
-from logbalance.systems.fall_monitor import FALL_REASONS
-from logbalance.systems.muscle_controller_params import MuscleAnkleParams, MuscleControl, MuscleHipParams
-from logbalance.systems.muscle_filters import lqr_filter, split_ankle_force
-from logbalance.systems.muscle_hip_lqr import hip_design_model, hip_lqr_gain
-from logbalance.systems.muscle_torque_map import torque_to_activation
-from logbalance.systems.simulation import MUSCLE_COLUMNS, TRAJECTORY_COLUMNS, BatchSimulator
+from logbalance.systems.loop.fall_monitor import FALL_REASONS
+from logbalance.systems.loop.simulation import MUSCLE_COLUMNS, TRAJECTORY_COLUMNS, BatchSimulator
+from logbalance.systems.muscle_controller.muscle_controller_params import (
+    MuscleAnkleParams,
+    MuscleControl,
+    MuscleHipParams,
+)
+from logbalance.systems.muscle_controller.muscle_filters import lqr_filter, split_ankle_force
+from logbalance.systems.muscle_controller.muscle_hip_lqr import hip_design_model, hip_lqr_gain
+from logbalance.systems.muscle_controller.muscle_torque_map import torque_to_activation
 
 P = BodyParams()
 M = MuscleParams()
@@ -177,7 +181,7 @@ def test_muscle_figure_writes_png_and_svg(tmp_path):
 
 def test_muscle_controller_settles_later_and_oscillates_more_than_the_torque_controller():
     """The paper: the muscle controller is "more oscillatory" and back "after about 5 seconds"."""
-    from logbalance.systems.fall_monitor import SETTLE_BAND
+    from logbalance.systems.loop.fall_monitor import SETTLE_BAND
 
     x0 = np.array([rigid_lean(0.01, P), rigid_lean(0.25, P)])
     torque = BatchSimulator(body=P, batch_size=2, horizon=4.0).run(x0).metrics

@@ -10,14 +10,26 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+#: Top-level folder -> where it lands in the wheel (pyproject.toml's package-dir).
 FOLDERS = {
-    "cli": "logbalance",
+    "logbalance": "logbalance",
     "plants": "logbalance/plants",
     "systems": "logbalance/systems",
+    "analysis": "logbalance/analysis",
+    "results": "logbalance/results",
     "studies": "logbalance/studies",
     "reports": "logbalance/reports",
-    "analysis": "logbalance/analysis",
 }
+
+
+def _packages() -> dict[str, str]:
+    """Every folder holding an __init__.py -> its dotted package name."""
+    found = {}
+    for folder, package in FOLDERS.items():
+        for init in (ROOT / folder).rglob("__init__.py"):
+            rel = init.parent.relative_to(ROOT / folder).parts
+            found[str(init.parent.relative_to(ROOT))] = ".".join((package.replace("/", "."), *rel))
+    return found
 
 
 def test_every_subpackage_and_module_is_in_the_built_wheel(tmp_path):
@@ -29,9 +41,10 @@ def test_every_subpackage_and_module_is_in_the_built_wheel(tmp_path):
     )
     (wheel,) = tmp_path.glob("logbalance-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
-    for folder, package in FOLDERS.items():
+    for folder, package in _packages().items():
         for source in (ROOT / folder).glob("*.py"):
-            assert f"{package}/{source.name}" in names, f"{folder}/{source.name} missing from the wheel"
+            wheel_path = f"{package.replace('.', '/')}/{source.name}"
+            assert wheel_path in names, f"{folder}/{source.name} missing from the wheel"
     for spec in (ROOT / "studies").glob("*.toml"):
         assert f"logbalance/studies/{spec.name}" in names
 
@@ -40,6 +53,8 @@ def test_every_source_folder_is_mapped_in_pyproject():
     text = (ROOT / "pyproject.toml").read_text()
     for folder, package in FOLDERS.items():
         assert f'"{package.replace("/", ".")}" = "{folder}"' in text
+    for folder, package in _packages().items():
+        assert f'"{package}"' in text, f"{folder}/ is not listed in pyproject.toml's packages as {package}"
 
 
 def test_command_line_help_and_version():

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from logbalance.main import main
-from logbalance.reports.mcap_log import read_mcap
+from logbalance.cli import main
+from logbalance.results.mcap_log import read_mcap
 
 SPEC = """
 name = "record_test"

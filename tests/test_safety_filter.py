@@ -13,11 +13,15 @@ from logbalance.plants import rolling_contact as rc
 from logbalance.plants.human_limits import HUMAN, JointRanges
 from logbalance.plants.initial_conditions import rigid_lean
 from logbalance.plants.validity import ValidityLimits
-from logbalance.systems.controller_params import ContactFilterParams, ControllerParams, RangeFilterParams
-from logbalance.systems.range_filter import barrier_rows, nearest_feasible
-from logbalance.systems.safety_filter import SafetyFilter, contact_rows
-from logbalance.systems.simulation import BatchSimulator
-from logbalance.systems.switched_controller import build_switched_controller
+from logbalance.systems.loop.simulation import BatchSimulator
+from logbalance.systems.torque_controller.controller_params import (
+    ContactFilterParams,
+    ControllerParams,
+    RangeFilterParams,
+)
+from logbalance.systems.torque_controller.range_filter import barrier_rows, nearest_feasible
+from logbalance.systems.torque_controller.safety_filter import SafetyFilter, contact_rows
+from logbalance.systems.torque_controller.switched_controller import build_switched_controller
 
 P = BodyParams()
 RANGES = JointRanges()
@@ -123,7 +127,7 @@ def test_filter_gives_the_same_torques_in_any_batch():
 def test_filter_solves_its_program_once_for_both_outputs(monkeypatch):
     """tau1 and tau2 slice one cached solve (BatchedSystem.declare_direct_outputs): reading both
     ports solves once, reading again solves nothing, and a new input solves again."""
-    import logbalance.systems.safety_filter as sf
+    import logbalance.systems.torque_controller.safety_filter as sf
 
     calls = []
     real = sf.nearest_feasible

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from logbalance.main import main
+from logbalance.cli import main
 from logbalance.studies.executors import DaskExecutor, LocalExecutor, SerialExecutor
 from logbalance.studies.runner import (
     StudyDirectoryError,
@@ -318,7 +318,7 @@ def test_results_are_identical_on_a_dask_cluster(tmp_path, study_64):
 
 
 def test_recorded_trajectories_are_gathered_in_one_log(tmp_path, study_64):
-    from logbalance.reports.mcap_log import read_mcap
+    from logbalance.results.mcap_log import read_mcap
 
     path, _ = study_64
     with SerialExecutor() as executor:

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from logbalance.main import main
+from logbalance.cli import main
 from logbalance.plants.human_limits import HUMAN
 from logbalance.studies.executors import SerialExecutor
 from logbalance.studies.runner import run_study

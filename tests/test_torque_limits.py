@@ -10,9 +10,9 @@ from pydrake.systems.primitives import ConstantVectorSource
 from logbalance.plants import BodyParams, equilibrium
 from logbalance.plants.human_limits import HUMAN, TorqueLimits
 from logbalance.plants.initial_conditions import rigid_lean
-from logbalance.systems.controller_params import ContactFilterParams, ControllerParams
-from logbalance.systems.joint_torques import JointTorques
-from logbalance.systems.simulation import BatchSimulator
+from logbalance.systems.loop.simulation import BatchSimulator
+from logbalance.systems.torque_controller.controller_params import ContactFilterParams, ControllerParams
+from logbalance.systems.torque_controller.joint_torques import JointTorques
 
 P = BodyParams()
 EQ_TAU = equilibrium(P).tau

@@ -9,8 +9,8 @@ from logbalance.plants import BodyParams, dynamics, equilibrium
 from logbalance.plants import validity as vl
 from logbalance.plants.human_limits import HUMAN, JointRanges
 from logbalance.plants.initial_conditions import rigid_lean
-from logbalance.systems.controller_params import ContactFilterParams, ControllerParams
-from logbalance.systems.simulation import BatchSimulator, StabilizationCriterion
+from logbalance.systems.loop.simulation import BatchSimulator, StabilizationCriterion
+from logbalance.systems.torque_controller.controller_params import ContactFilterParams, ControllerParams
 
 P = BodyParams()
 #: The controller before the contact entered its safety filter: unlimited torques, no cone.

@@ -21,8 +21,8 @@ import numpy as np
 from logbalance.plants.human_limits import TorqueLimits
 from logbalance.systems.batched import BatchedSystem, interleave
 from logbalance.systems.body_features import F
-from logbalance.systems.controller_params import AnklePIDParams
-from logbalance.systems.joint_torques import torque_bounds
+from logbalance.systems.torque_controller.controller_params import AnklePIDParams
+from logbalance.systems.torque_controller.joint_torques import torque_bounds
 
 
 class AnklePID(BatchedSystem):

@@ -46,8 +46,8 @@ from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_limits import JointRanges
 from logbalance.plants.validity import ValidityLimits
 from logbalance.systems.batched import BatchedSystem, interleave
-from logbalance.systems.controller_params import ContactFilterParams, RangeFilterParams
-from logbalance.systems.range_filter import barrier_rows, nearest_feasible
+from logbalance.systems.torque_controller.controller_params import ContactFilterParams, RangeFilterParams
+from logbalance.systems.torque_controller.range_filter import barrier_rows, nearest_feasible
 
 
 def contact_rows(

@@ -1,5 +1,5 @@
 """``python -m logbalance``: the same as the ``logbalance`` command."""
 
-from logbalance.main import main
+from logbalance.cli import main
 
 raise SystemExit(main())

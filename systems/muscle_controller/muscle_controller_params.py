@@ -7,7 +7,7 @@ F4_des, which the softplus filter of Eq. (lqr_filter) turns into a3, a4; the
 Case 1 ankle planner's theta_des is tracked by a PID whose output F_ankle_des
 Eq. (pid_filter) splits into F1_des, F2_des and normalizes to a1, a2. As with
 the torque controller, the paper publishes no gains: the defaults are this
-project's choices (see the module ``logbalance.systems.muscle_closed_loop``).
+project's choices (see the module ``logbalance.systems.loop.muscle_closed_loop``).
 
 Both filters read a = min{., 1}, not the text's max{., 1} (NOTES.md). The
 desired forces here are the *active* parts F_i - F_i^0 = a_i F_i^max [N] of

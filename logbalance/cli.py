@@ -30,7 +30,7 @@ def _trajectory(path: str, scenario: int | None):
     from pathlib import Path
 
     from logbalance.plants.body_params import BodyParams
-    from logbalance.reports.mcap_log import read_mcap
+    from logbalance.results.mcap_log import read_mcap
 
     if not Path(path).is_file():
         raise UsageError(f"{path}: no such MCAP log (run a study that records trajectories)")
@@ -61,7 +61,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 def _cmd_replay(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from logbalance.reports.mcap_log import replay
+    from logbalance.reports.replay import replay
 
     if not Path(args.file).is_file():
         raise UsageError(f"{args.file}: no such MCAP log")

@@ -37,7 +37,7 @@ from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import linearize_at_equilibrium
 from logbalance.systems.body_features import FEATURES, F
-from logbalance.systems.controller_params import ControllerParams
+from logbalance.systems.torque_controller.controller_params import ControllerParams
 
 #: Weight on every plant state [per unit squared] added to the inner-loop design's Q, so that
 #: Q is positive definite; small enough not to change the gains' leading digits.

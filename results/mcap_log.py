@@ -22,7 +22,7 @@ from ``descriptor_pb2`` (no generated code to keep in step) and every message
 embeds its schema, so the log decodes without this module. ``State.t`` keeps
 the exact simulation time, which integer nanoseconds would round.
 
-The scene (see ``logbalance.reports.scene`` for the frames: the paper's plane
+The scene (see ``logbalance.plants.geometry`` for the frames: the paper's plane
 is the world x-z plane, z up) has seven entities per update: the log
 (cylinder), the foot (line heel to toe), the leg and torso (lines) and the
 masses m0, m1, m2 (spheres). It is sampled every ``scene_period`` seconds, as
@@ -38,9 +38,7 @@ from __future__ import annotations
 import json
 import os
 import re
-import tempfile
 from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -63,10 +61,11 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.writer import Writer
 
+from logbalance.plants import geometry as scene
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import COM_NAMES, CONTACT_NAMES, STATE_NAMES
-from logbalance.reports import scene
-from logbalance.systems.simulation import TRAJECTORY_COLUMNS  # the producer owns the contract
+from logbalance.results.atomic import atomic_output
+from logbalance.systems.loop.simulation import TRAJECTORY_COLUMNS  # the producer owns the contract
 
 #: channel name -> (protobuf message name, the DataFrame columns it carries, in order).
 CHANNELS: dict[str, tuple[str, tuple[str, ...]]] = {
@@ -117,28 +116,6 @@ def _build_message_classes() -> dict[str, type]:
 
 
 MESSAGE_CLASSES = _build_message_classes()
-
-
-@contextmanager
-def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; move it onto ``path`` only if the block succeeds.
-
-    A reader never sees a half-written file, and a failed write leaves the old
-    file in place. The result gets the old file's mode, or 0o644.
-    """
-    path = Path(path)
-    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        yield tmp
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.chmod(tmp, path.stat().st_mode & 0o777 if path.exists() else 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def topic(scenario: int, channel: str) -> str:
@@ -384,38 +361,3 @@ def _column_order(name: str) -> tuple[int, str]:
         if name in TRAJECTORY_COLUMNS
         else (len(TRAJECTORY_COLUMNS), name)
     )
-
-
-def replay(path: str | os.PathLike, out_png: str | os.PathLike, scenario: int | None = None) -> Path:
-    """Re-plot one scenario of a log from the log alone (the Figure 4 layout).
-
-    Parameters
-    ----------
-    path : path-like
-        A log written by ``write_mcap``.
-    out_png : path-like
-        The PNG to write; an SVG is written beside it.
-    scenario : int, optional
-        The scenario id to plot; the log's first scenario if omitted.
-
-    Returns
-    -------
-    Path
-        The PNG written.
-    """
-    # Imported here: trajectory_figure uses atomic_output from this module, and
-    # writing a log should not pay for importing matplotlib.
-    from logbalance.reports.trajectory_figure import plot_trajectory
-
-    trajectories = read_mcap(path)
-    if not trajectories:
-        raise ValueError(f"{path}: the log holds no scenario")
-    if scenario is None:
-        df = trajectories[0]
-    else:
-        by_id = {df.attrs["scenario"]: df for df in trajectories}
-        if scenario not in by_id:
-            raise ValueError(f"{path}: no scenario {scenario}; the log holds {sorted(by_id)}")
-        df = by_id[scenario]
-    png, _ = plot_trajectory(df, out_png)
-    return png

@@ -39,7 +39,7 @@ from logbalance.plants.muscle_actuators import MuscleActuators
 from logbalance.plants.muscle_params import MuscleParams
 from logbalance.systems.batched import BatchedSystem, apply_gain
 from logbalance.systems.body_features import F
-from logbalance.systems.muscle_controller_params import MuscleHipParams
+from logbalance.systems.muscle_controller.muscle_controller_params import MuscleHipParams
 
 #: (theta, alpha, beta) -> (theta, alpha, eta = beta - alpha).
 _TO_HIP_ANGLE = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 1.0]])

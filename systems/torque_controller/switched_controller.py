@@ -45,19 +45,23 @@ from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import check_batch_size
 from logbalance.plants.validity import ValidityLimits
-from logbalance.systems.ankle_pid import AnklePID
 from logbalance.systems.body_features import BodyFeatures
-from logbalance.systems.capture_filter import CaptureFilter
-from logbalance.systems.case1 import Case1Planner, HipPD
-from logbalance.systems.case2 import Case2Planner
-from logbalance.systems.case3 import Case3Planner
-from logbalance.systems.case_selector import CaseSelector
-from logbalance.systems.controller_params import ControllerParams
-from logbalance.systems.design_models import LqrGains, lqr_gains, paper_constants
-from logbalance.systems.foot_angle import ComToFootAngle, ContactToFootAngle, FootAngleLimits
-from logbalance.systems.joint_torques import JointTorques, torque_bounds
-from logbalance.systems.safety_filter import SafetyFilter
-from logbalance.systems.supervisor import CaseSupervisor
+from logbalance.systems.torque_controller.ankle_pid import AnklePID
+from logbalance.systems.torque_controller.capture_filter import CaptureFilter
+from logbalance.systems.torque_controller.case1 import Case1Planner, HipPD
+from logbalance.systems.torque_controller.case2 import Case2Planner
+from logbalance.systems.torque_controller.case3 import Case3Planner
+from logbalance.systems.torque_controller.case_selector import CaseSelector
+from logbalance.systems.torque_controller.controller_params import ControllerParams
+from logbalance.systems.torque_controller.design_models import LqrGains, lqr_gains, paper_constants
+from logbalance.systems.torque_controller.foot_angle import (
+    ComToFootAngle,
+    ContactToFootAngle,
+    FootAngleLimits,
+)
+from logbalance.systems.torque_controller.joint_torques import JointTorques, torque_bounds
+from logbalance.systems.torque_controller.safety_filter import SafetyFilter
+from logbalance.systems.torque_controller.supervisor import CaseSupervisor
 
 
 def build_switched_controller(

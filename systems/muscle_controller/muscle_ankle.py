@@ -21,7 +21,7 @@ import numpy as np
 
 from logbalance.systems.batched import BatchedSystem, interleave
 from logbalance.systems.body_features import F
-from logbalance.systems.muscle_controller_params import MuscleAnkleParams
+from logbalance.systems.muscle_controller.muscle_controller_params import MuscleAnkleParams
 
 
 class MuscleAnklePID(BatchedSystem):

@@ -5,7 +5,7 @@
 
 Exported outputs: the plant's ``state``, ``com``, ``contact``, ``positions``;
 the controller's ``tau``, ``case``, ``theta_des``; the kicks' ``hip_force``.
-Builders return, they do not run: simulation is logbalance.systems.simulation.
+Builders return, they do not run: simulation is logbalance.systems.loop.simulation.
 """
 
 from __future__ import annotations
@@ -15,11 +15,11 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import HumanOnLog, check_batch_size
 from logbalance.plants.validity import ValidityLimits
-from logbalance.systems.controller_params import ControllerParams
-from logbalance.systems.design_models import LqrGains
-from logbalance.systems.disturbances import HipForceSchedule
-from logbalance.systems.fall_monitor import FallCriteria, FallMonitor
-from logbalance.systems.switched_controller import build_switched_controller
+from logbalance.systems.loop.disturbances import HipForceSchedule
+from logbalance.systems.loop.fall_monitor import FallCriteria, FallMonitor
+from logbalance.systems.torque_controller.controller_params import ControllerParams
+from logbalance.systems.torque_controller.design_models import LqrGains
+from logbalance.systems.torque_controller.switched_controller import build_switched_controller
 
 
 def build_closed_loop(

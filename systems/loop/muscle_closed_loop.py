@@ -43,18 +43,22 @@ from logbalance.plants.human_on_log import HumanOnLog, check_batch_size
 from logbalance.plants.muscle_actuators import MuscleActuators
 from logbalance.plants.validity import ValidityLimits
 from logbalance.systems.body_features import BodyFeatures
-from logbalance.systems.case1 import Case1Planner
-from logbalance.systems.controller_params import ControllerParams
-from logbalance.systems.design_models import LqrGains, lqr_gains
-from logbalance.systems.disturbances import HipForceSchedule
-from logbalance.systems.fall_monitor import FallCriteria, FallMonitor
-from logbalance.systems.foot_angle import ContactToFootAngle
-from logbalance.systems.muscle_ankle import MuscleAnklePID
-from logbalance.systems.muscle_controller_params import MuscleControl
-from logbalance.systems.muscle_filters import ActivationMux, AnkleForceFilter, SoftplusActivation
-from logbalance.systems.muscle_hip_lqr import MuscleHipLQR, hip_lqr_gain
-from logbalance.systems.muscle_torque_map import TorqueToActivation
-from logbalance.systems.switched_controller import build_switched_controller
+from logbalance.systems.loop.disturbances import HipForceSchedule
+from logbalance.systems.loop.fall_monitor import FallCriteria, FallMonitor
+from logbalance.systems.muscle_controller.muscle_ankle import MuscleAnklePID
+from logbalance.systems.muscle_controller.muscle_controller_params import MuscleControl
+from logbalance.systems.muscle_controller.muscle_filters import (
+    ActivationMux,
+    AnkleForceFilter,
+    SoftplusActivation,
+)
+from logbalance.systems.muscle_controller.muscle_hip_lqr import MuscleHipLQR, hip_lqr_gain
+from logbalance.systems.muscle_controller.muscle_torque_map import TorqueToActivation
+from logbalance.systems.torque_controller.case1 import Case1Planner
+from logbalance.systems.torque_controller.controller_params import ControllerParams
+from logbalance.systems.torque_controller.design_models import LqrGains, lqr_gains
+from logbalance.systems.torque_controller.foot_angle import ContactToFootAngle
+from logbalance.systems.torque_controller.switched_controller import build_switched_controller
 
 
 def build_muscle_controller(

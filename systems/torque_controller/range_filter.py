@@ -1,7 +1,7 @@
 """The joint-range conditions of the safety filter (a control barrier function), and its program.
 
 The paper's model has no joint ranges; the fall monitor has (FallCriteria).
-The safety filter (systems/safety_filter.py), between the torque commands and
+The safety filter (systems/torque_controller/safety_filter.py), between the torque commands and
 the actuators, changes [tau1, tau2] as little as it must so that no ankle or
 hip range is crossed. For each range
 written as h(q) = (limit - margin) - s . q >= 0 (the joint rows of

@@ -22,9 +22,8 @@ from logbalance.plants import validity as vl
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import COM_NAMES, CONTACT_NAMES, STATE_NAMES
 from logbalance.plants.validation import check_choice
-from logbalance.systems.closed_loop import build_closed_loop
-from logbalance.systems.controller_params import ControllerParams
-from logbalance.systems.fall_monitor import (
+from logbalance.systems.loop.closed_loop import build_closed_loop
+from logbalance.systems.loop.fall_monitor import (
     FALL_REASONS,
     FIRST_VIOLATION_TIMES,
     METRICS,
@@ -32,7 +31,8 @@ from logbalance.systems.fall_monitor import (
     FallCriteria,
     M,
 )
-from logbalance.systems.muscle_controller_params import MuscleControl
+from logbalance.systems.muscle_controller.muscle_controller_params import MuscleControl
+from logbalance.systems.torque_controller.controller_params import ControllerParams
 
 INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
 
@@ -168,7 +168,7 @@ class BatchSimulator:
             if controller_diagram is not None:
                 raise ValueError("controller_diagram cannot be combined with muscles.enabled")
             # Imported here: the muscle loop is optional and imports the torque loop's pieces.
-            from logbalance.systems.muscle_closed_loop import build_muscle_closed_loop
+            from logbalance.systems.loop.muscle_closed_loop import build_muscle_closed_loop
 
             self.diagram = build_muscle_closed_loop(muscles=muscles, **loop)
         else:

@@ -15,8 +15,8 @@ import numpy as np
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.systems.batched import BatchedSystem
-from logbalance.systems.controller_params import SupervisorParams
-from logbalance.systems.design_models import paper_constants
+from logbalance.systems.torque_controller.controller_params import SupervisorParams
+from logbalance.systems.torque_controller.design_models import paper_constants
 
 
 def next_case(

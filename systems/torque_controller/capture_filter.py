@@ -44,7 +44,7 @@ import numpy as np
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.systems.batched import BatchedSystem
-from logbalance.systems.controller_params import CaptureFilterParams
+from logbalance.systems.torque_controller.controller_params import CaptureFilterParams
 
 
 def xcom_rate_affine(

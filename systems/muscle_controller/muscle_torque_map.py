@@ -24,7 +24,7 @@ from logbalance.plants import muscle_geometry as mg
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.muscle_params import MuscleParams
 from logbalance.systems.batched import BatchedSystem
-from logbalance.systems.muscle_filters import lqr_filter
+from logbalance.systems.muscle_controller.muscle_filters import lqr_filter
 
 
 def torque_to_activation(

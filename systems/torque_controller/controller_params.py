@@ -318,7 +318,7 @@ class SupervisorParams:
 
 @dataclass(frozen=True)
 class RangeFilterParams:
-    """The joint-range safety filter on the joint torques (systems/range_filter.py).
+    """The joint-range safety filter on the joint torques (systems/torque_controller/range_filter.py).
 
     Attributes
     ----------
@@ -351,7 +351,7 @@ class RangeFilterParams:
 
 @dataclass(frozen=True)
 class ContactFilterParams:
-    """The contact's conditions in the safety filter (systems/safety_filter.py).
+    """The contact's conditions in the safety filter (systems/torque_controller/safety_filter.py).
 
     The filter keeps |F_t| <= mu_c F_n and F_n >= F_min_c, with mu_c and
     F_min_c derived from the verdict's limits (plants.validity.ValidityLimits)
@@ -385,7 +385,7 @@ class ContactFilterParams:
 
 @dataclass(frozen=True)
 class CaptureFilterParams:
-    """Case 3's capture filter on the hip torque (systems/capture_filter.py).
+    """Case 3's capture filter on the hip torque (systems/torque_controller/capture_filter.py).
 
     Attributes
     ----------

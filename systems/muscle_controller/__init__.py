@@ -1,0 +1,1 @@
+"""The muscle-actuated variant's controller: muscle activations from the torque controller's plans."""
