@@ -40,7 +40,8 @@ class SampledDataStability:
         Of the discrete map over one control period.
     continuous_equivalent : complex array
         log(eigenvalues) / h [1/s].
-    period : float  [s]
+    period : float
+        The control period h [s].
     """
 
     eigenvalues: np.ndarray
@@ -49,10 +50,12 @@ class SampledDataStability:
 
     @property
     def spectral_radius(self) -> float:
+        """The largest |eigenvalue| of the one-period map."""
         return float(np.max(np.abs(self.eigenvalues)))
 
     @property
     def stable(self) -> bool:
+        """Whether every eigenvalue lies inside the unit circle."""
         return self.spectral_radius < 1.0
 
 
@@ -70,7 +73,17 @@ def _controller_outputs(controller: Diagram, x: np.ndarray, integral: float, cas
 def sampled_data_stability(
     body: BodyParams = BodyParams(), params: ControllerParams = ControllerParams(), case: int = 1
 ) -> SampledDataStability:
-    """Eigenvalues of the loop linearized at the equilibrium with the supervisor in ``case``."""
+    """Eigenvalues of the loop linearized at the equilibrium with the supervisor in ``case``.
+
+    Parameters
+    ----------
+    body : BodyParams
+        The body; the loop is linearized at its equilibrium.
+    params : ControllerParams
+        The controller; its control period is the map's period h [s].
+    case : int
+        The supervisor's case held fixed (1, 2 or 3).
+    """
     eq = dynamics.equilibrium(body)
     h = params.control_period
     lin = linearize_at_equilibrium(body, output="state")

@@ -14,7 +14,7 @@ log(lambda) / h are the continuous-time equivalents, whose real parts are then
 negative.
 
 The hip layer's design model itself comes from Drake's Linearize
-(``systems.muscle_hip_lqr.linearize_with_muscles``).
+(``systems.muscle_controller.muscle_hip_lqr.linearize_with_muscles``).
 """
 
 from __future__ import annotations
@@ -42,6 +42,20 @@ def muscle_loop_stability(
 
     Only ``layers = "case1"``: the switched layers' case is an integer state a
     difference quotient cannot perturb.
+
+    Parameters
+    ----------
+    body : BodyParams
+        The body; the map is taken at its equilibrium.
+    controller : ControllerParams
+        The controller; its control period is the map's period h [s].
+    muscles : MuscleControl
+        The muscles and their controller (``layers = "case1"``).
+    scheme : str
+        Drake's integrator scheme for the fixed-step period, as the studies use.
+    step : float
+        Perturbation of each state component in the central differences
+        [the component's unit: rad, rad/s, 1].
     """
     if muscles.layers != "case1":
         raise ValueError(f"muscle_loop_stability: layers = {muscles.layers!r}; only 'case1' is supported")

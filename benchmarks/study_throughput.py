@@ -4,7 +4,16 @@ Prints:
 
 1. ``studies/paper_kicks.toml`` end to end (1000 runs of 10 s, the local
    executor on every CPU, into a temporary directory): wall time, and per run.
-2. The per-run cost of the same closed loop on the same scenarios (the
+2. The yardstick (``compiled_loop.py``): a compiled C loop of the same plant
+   under a sampled LQR on one core, the same 1000 kick schedules for 10 s,
+   and the end-to-end run's cost over it, both per simulated second and
+   counted in core-seconds (the end-to-end wall time times its worker
+   processes; the C loop runs on one core). Target: within 10x.
+3. The plant's derivative per instance at batch 1000: Drake's
+   CalcTimeDerivatives of the batched HumanOnLog and
+   ``dynamics.forward_dynamics`` on float arrays, over the C derivative of
+   the same equations. Target: within 3x.
+4. The per-run cost of the same closed loop on the same scenarios (the
    paper's kick protocol, ``--horizon`` seconds each):
    - pydrake's MonteCarloSimulation, batch size 1, ``--mc-runs`` scenarios
      (it runs serially from Python);
@@ -14,20 +23,27 @@ Prints:
 The machine may be shared: every figure is a wall time of this one run.
 
     python benchmarks/study_throughput.py [--horizon 1.0] [--mc-runs 20] [--skip-end-to-end]
+
+Which Drake produced the figures is printed first.
 """
 
 from __future__ import annotations
 
 import argparse
+import platform
 import tempfile
 import time
+from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
+from compiled_loop import compile_loop, lqr_gain
+from plant_eval import cost_per_call
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import MonteCarloSimulation, ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import EventStatus
 
+from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.dynamics import equilibrium
 from logbalance.studies.executors import LocalExecutor
@@ -48,7 +64,8 @@ def scenarios(n: int, horizon: float) -> tuple[np.ndarray, np.ndarray]:
     return np.tile(equilibrium(BodyParams()).state, (n, 1)), kicks
 
 
-def end_to_end(workers: int | None) -> None:
+def end_to_end(workers: int | None) -> float:
+    """Run paper_kicks; print its wall time; return its cost in core-seconds per simulated second."""
     spec = load_spec(STUDY)
     with tempfile.TemporaryDirectory() as out, LocalExecutor(workers) as executor:
         start = time.perf_counter()
@@ -61,6 +78,51 @@ def end_to_end(workers: int | None) -> None:
         f"{wall:.1f} s wall "
         f"({1e3 * wall / c['scenarios']:.1f} ms per run); {c['stabilized']} stabilized, {c['errors']} errors"
     )
+    return wall * executor.workers / (c["scenarios"] * spec.settings.horizon)
+
+
+def yardstick(runs: int, horizon: float) -> float:
+    """Run the compiled C loop on the paper's kick schedules; return seconds per simulated second."""
+    p = BodyParams()
+    loop = compile_loop(p)
+    eq = equilibrium(p)
+    x0, kicks = scenarios(runs, horizon)
+    period = 1e-3
+    start = time.perf_counter()
+    final = loop.simulate(x0, kicks, horizon, period, lqr_gain(p), eq.state, eq.tau)
+    seconds = time.perf_counter() - start
+    upright = int(np.sum(np.abs(final[:, 1]) < 0.5))
+    print(
+        f"compiled C loop (sampled LQR, RK3 at {1e3 * period:g} ms, one core): {runs} runs of {horizon:g} s "
+        f"in {seconds:.2f} s ({1e6 * seconds / (runs * horizon):.1f} us per simulated second); "
+        f"{upright} end upright"
+    )
+    return seconds / (runs * horizon)
+
+
+def derivative_costs(repeats: int = 200) -> None:
+    """Print the plant's derivative per instance at batch 1000, each over the C derivative's."""
+    p = BodyParams()
+    loop = compile_loop(p)
+    rng = np.random.default_rng(0)
+    x = equilibrium(p).state + rng.normal(0, 0.01, (1000, 6))
+    u = np.concatenate([np.tile(equilibrium(p).tau, (1000, 1)), np.zeros((1000, 2))], axis=1)
+    timings = {}
+    start = time.perf_counter()
+    for _ in range(repeats * 10):
+        loop.derivatives(x, u)
+    timings["C derivative"] = (time.perf_counter() - start) / (repeats * 10 * 1000)
+    start = time.perf_counter()
+    for _ in range(repeats):
+        dynamics.forward_dynamics(x[:, :3], x[:, 3:], u[:, :2], u[:, 2:], p)
+    timings["dynamics.forward_dynamics, float arrays"] = (time.perf_counter() - start) / (repeats * 1000)
+    timings["HumanOnLog CalcTimeDerivatives through Drake"] = cost_per_call(1000, repeats) / 1000
+    c = timings["C derivative"]
+    print("plant derivative per instance at batch 1000:")
+    for name, t in timings.items():
+        ratio = t / c
+        verdict = "" if name == "C derivative" else f"; target <= 3x: {'met' if ratio <= 3 else 'NOT met'}"
+        print(f"  {name:46s} {1e9 * t:8.1f} ns  ({ratio:5.1f}x the C derivative{verdict})")
 
 
 def monte_carlo(x0: np.ndarray, kicks: np.ndarray, horizon: float) -> tuple[float, np.ndarray]:
@@ -129,9 +191,17 @@ def main() -> None:
     parser.add_argument("--workers", type=int, help="processes for the end-to-end run (default: every CPU)")
     parser.add_argument("--skip-end-to-end", action="store_true")
     args = parser.parse_args()
+    print(f"Drake {version('drake')}, Python {platform.python_version()}")
 
+    c_cost = yardstick(1000, 10.0)
     if not args.skip_end_to_end:
-        end_to_end(args.workers)
+        cost = end_to_end(args.workers)
+        ratio = cost / c_cost
+        print(
+            f"paper_kicks end to end / compiled C loop, core-seconds per simulated second: {ratio:.0f}x; "
+            f"target <= 10x: {'met' if ratio <= 10 else 'NOT met'}"
+        )
+    derivative_costs()
 
     x0, kicks = scenarios(1000, args.horizon)
     mc, mc_theta = monte_carlo(x0[: args.mc_runs], kicks[: args.mc_runs], args.horizon)

@@ -1,24 +1,74 @@
 """The ``logbalance`` command line: one program, one verb per job.
 
 Each verb lives in the subpackage that does the work; this module only parses
-arguments, so ``logbalance --help`` stays fast (no Drake import).
+arguments and checks them, so ``logbalance --help`` stays fast (no Drake
+import). Bad input (a ``UsageError`` here, or any
+``plants.validation.InputError`` from the spec, the study directory or the
+report) is printed as one line with exit status 2, before anything is
+written; any other exception is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 import logbalance
 
 
 class UsageError(Exception):
-    """Bad input from the user: printed as one line, exit status 2, no traceback."""
+    """Bad input on the command line: printed as one line, exit status 2, no traceback."""
+
+
+def check_output_dir(option: str, out: str) -> Path:
+    """``out`` as a Path if a directory can be written there; UsageError naming it if not.
+
+    Refused: an empty path, an existing file, a path inside a file, and a
+    directory (or, for a path not yet there, its nearest existing parent)
+    that this process cannot write into (permissions, a read-only mount, an
+    immutable folder). Nothing is created.
+
+    Parameters
+    ----------
+    option : str
+        The option's name for the message, e.g. "--out".
+    out : str
+        The path as given.
+    """
+    if not out.strip():
+        raise UsageError(f"{option} {out!r}: an empty path; name a directory")
+    path = Path(out)
+    for parent in (path, *path.absolute().parents):
+        if not parent.exists():
+            continue
+        if not parent.is_dir():
+            where = "is a file" if parent == path else f"lies inside the file {parent}"
+            raise UsageError(f"{option} {out}: {where}, not a directory")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            where = "not writable" if parent == path else f"its parent {parent} is not writable"
+            raise UsageError(f"{option} {out}: {where}")
+        return path
+    return path
+
+
+def _check_count(option: str, value: int | None, least: int) -> None:
+    """UsageError unless ``value`` is None or at least ``least``."""
+    if value is not None and value < least:
+        raise UsageError(f"{option} {value}: must be >= {least}")
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
     from logbalance.reports.report import write_report
+
+    for given in (args.dir, *(args.recoverable or ())):
+        if not Path(given).is_dir():
+            raise UsageError(f"{given}: no such study directory (write one with `logbalance run`)")
+    check_output_dir(
+        "--out" if args.out is not None else "DIR", args.out if args.out is not None else args.dir
+    )
 
     files = write_report(args.dir, args.out, scenario=args.scenario, recoverable_dir=args.recoverable)
     print(f"wrote {files.markdown} and {files.html}")
@@ -76,6 +126,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from logbalance.studies.runner import run_study
     from logbalance.studies.spec import load_spec
 
+    check_output_dir("--out", args.out)
+    _check_count("--record", args.record, 0)
+    _check_count("--workers", args.workers, 1)
+    _check_count("--chunk-size", args.chunk_size, 1)
     if args.executor == "dask" and not args.scheduler:
         raise UsageError("--executor dask needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
     if args.scheduler and args.executor != "dask":
@@ -83,7 +137,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.executor != "local":
         raise UsageError("--workers sets the local executor's processes; a Dask cluster has its own")
     # The spec is refused before any worker starts.
-    spec = load_spec(args.spec, chunk_size=args.chunk_size)
+    spec = load_spec(args.spec, chunk_size=args.chunk_size, allow_large=args.allow_large)
     if args.record and spec.settings.kind != "simulation":
         raise UsageError(
             f'--record logs simulated trajectories; a kind = "{spec.settings.kind}" study simulates none '
@@ -137,6 +191,11 @@ def _add_run_parser(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--force", action="store_true", help="discard the results of a different study in DIR")
     run.add_argument("--quiet", action="store_true", help="no progress output")
     run.add_argument(
+        "--allow-large",
+        action="store_true",
+        help="run a study over the size limits (scenarios, control periods in all) instead of refusing it",
+    )
+    run.add_argument(
         "--record",
         type=int,
         metavar="N",
@@ -146,6 +205,7 @@ def _add_run_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``logbalance`` parser: one subcommand per verb (run, report, animate, replay)."""
     parser = argparse.ArgumentParser(
         prog="logbalance",
         description="Verification and batch studies of a human balancing on a log, on Drake.",
@@ -183,14 +243,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; the exit status: 0 done, 1 a study with error rows, 2 bad input.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments after the program's name; default ``sys.argv[1:]``.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
+    from logbalance.plants.validation import InputError  # here, not above: it imports Drake
+
     try:
         return args.func(args)
-    except (UsageError, ValueError, TypeError, FileNotFoundError, FileExistsError) as err:
+    except (UsageError, InputError) as err:
         print(f"logbalance {args.verb}: error: {err}", file=sys.stderr)
         return 2
 

@@ -44,9 +44,6 @@ from logbalance.plants.body_params import BodyParams
 
 Vec2 = rc.Vec2
 
-#: Generalized-force map of the joint torques [tau1, tau2] onto (theta, alpha, beta).
-B = np.array([[-1.0, 0.0], [1.0, -1.0], [0.0, 1.0]])
-
 
 class _Jacobians(NamedTuple):
     """Columns of the mass points' Jacobians, and what their rates need.
@@ -88,7 +85,15 @@ def _stack(columns: list[Any]) -> Any:
 
 
 def positions(q: Any, p: BodyParams) -> tuple[Vec2, Vec2, Vec2]:
-    """World positions [m] of the ankle p0, hip p1 and head p2."""
+    """World positions [m] of the ankle p0, hip p1 and head p2.
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    p : BodyParams
+        The body.
+    """
     theta, alpha, beta = q[..., 0], q[..., 1], q[..., 2]
     x0, y0 = rc.ankle_position(theta, p)
     x1, y1 = x0 - p.l1 * np.sin(alpha), y0 + p.l1 * np.cos(alpha)
@@ -97,7 +102,17 @@ def positions(q: Any, p: BodyParams) -> tuple[Vec2, Vec2, Vec2]:
 
 
 def velocities(q: Any, v: Any, p: BodyParams) -> tuple[Vec2, Vec2, Vec2]:
-    """World velocities [m/s] of the ankle, hip and head: v_i = J_i(q) q'."""
+    """World velocities [m/s] of the ankle, hip and head: v_i = J_i(q) q'.
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    v : array (..., 3)
+        Their rates q' [rad/s].
+    p : BodyParams
+        The body.
+    """
     j = _jacobians(q, p)
     td, ad, bd = v[..., 0], v[..., 1], v[..., 2]
     v0 = (j.e[0] * td, j.e[1] * td)
@@ -107,7 +122,19 @@ def velocities(q: Any, v: Any, p: BodyParams) -> tuple[Vec2, Vec2, Vec2]:
 
 
 def accelerations(q: Any, v: Any, vdot: Any, p: BodyParams) -> tuple[Vec2, Vec2, Vec2]:
-    """World accelerations [m/s^2] of the ankle, hip and head for q'' = vdot."""
+    """World accelerations [m/s^2] of the ankle, hip and head for q'' = vdot.
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    v : array (..., 3)
+        Their rates q' [rad/s].
+    vdot : array (..., 3)
+        q'' [rad/s^2].
+    p : BodyParams
+        The body.
+    """
     j = _jacobians(q, p)
     td, ad, bd = v[..., 0], v[..., 1], v[..., 2]
     tdd, add, bdd = vdot[..., 0], vdot[..., 1], vdot[..., 2]
@@ -124,7 +151,17 @@ def accelerations(q: Any, v: Any, vdot: Any, p: BodyParams) -> tuple[Vec2, Vec2,
 
 
 def com(q: Any, v: Any, p: BodyParams) -> Any:
-    """[COM_x, COM_y, COM_x_dot, COM_y_dot] [m, m/s] on the last axis."""
+    """[COM_x, COM_y, COM_x_dot, COM_y_dot] [m, m/s] on the last axis.
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    v : array (..., 3)
+        Their rates q' [rad/s].
+    p : BodyParams
+        The body.
+    """
     masses = (p.m0, p.m1, p.m2)
     pos, vel = positions(q, p), velocities(q, v, p)
     mt = p.total_mass
@@ -139,7 +176,15 @@ def com(q: Any, v: Any, p: BodyParams) -> Any:
 
 
 def mass_matrix(q: Any, p: BodyParams) -> Any:
-    """M(q) = sum_i m_i J_i^T J_i [kg m^2], shape (..., 3, 3), symmetric."""
+    """M(q) = sum_i m_i J_i^T J_i [kg m^2], shape (..., 3, 3), symmetric.
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    p : BodyParams
+        The body.
+    """
     j = _jacobians(q, p)
     m12 = p.m1 + p.m2
     tt = p.total_mass * _dot(j.e, j.e)
@@ -152,7 +197,17 @@ def mass_matrix(q: Any, p: BodyParams) -> Any:
 
 
 def bias(q: Any, v: Any, p: BodyParams) -> Any:
-    """c(q, q') + g(q) [N m]: velocity-product and gravity terms of Eq. (1), shape (..., 3)."""
+    """c(q, q') + g(q) [N m]: velocity-product and gravity terms of Eq. (1), shape (..., 3).
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    v : array (..., 3)
+        Their rates q' [rad/s].
+    p : BodyParams
+        The body.
+    """
     j = _jacobians(q, p)
     zero = np.zeros_like(v)
     # With q'' = 0 the mass accelerations are the velocity-product terms alone.
@@ -169,6 +224,17 @@ def generalized_force(q: Any, tau: Any, hip_force: Any, p: BodyParams) -> Any:
     """B tau + J1^T F_hip [N m], shape (..., 3).
 
     tau = [tau1, tau2] [N m]; hip_force = [F_x, F_y] [N], world frame, on m1.
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    tau : array (..., 2)
+        Joint torques [tau1, tau2] [N m].
+    hip_force : array (..., 2)
+        Force on the hip mass m1 [F_x, F_y] [N], world frame.
+    p : BodyParams
+        The body.
     """
     j = _jacobians(q, p)
     t1, t2 = tau[..., 0], tau[..., 1]
@@ -177,7 +243,15 @@ def generalized_force(q: Any, tau: Any, hip_force: Any, p: BodyParams) -> Any:
 
 
 def solve_symmetric3(m: Any, b: Any) -> Any:
-    """x with m x = b for symmetric 3x3 m (..., 3, 3), by the adjugate (works on object arrays)."""
+    """x with m x = b for symmetric 3x3 m (..., 3, 3), by the adjugate (works on object arrays).
+
+    Parameters
+    ----------
+    m : array (..., 3, 3)
+        Symmetric matrices.
+    b : array (..., 3)
+        Right-hand sides.
+    """
     a, bb, c = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
     d, e, f = m[..., 1, 1], m[..., 1, 2], m[..., 2, 2]
     co_a = d * f - e * e
@@ -198,7 +272,21 @@ def solve_symmetric3(m: Any, b: Any) -> Any:
 
 
 def forward_dynamics(q: Any, v: Any, tau: Any, hip_force: Any, p: BodyParams) -> Any:
-    """q'' [rad/s^2] from Eq. (1): M^-1 (B tau + J1^T F_hip - c - g)."""
+    """q'' [rad/s^2] from Eq. (1): M^-1 (B tau + J1^T F_hip - c - g).
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    v : array (..., 3)
+        Their rates q' [rad/s].
+    tau : array (..., 2)
+        Joint torques [tau1, tau2] [N m].
+    hip_force : array (..., 2)
+        Force on the hip mass m1 [F_x, F_y] [N], world frame.
+    p : BodyParams
+        The body.
+    """
     rhs = generalized_force(q, tau, hip_force, p) - bias(q, v, p)
     return solve_symmetric3(mass_matrix(q, p), rhs)
 
@@ -208,6 +296,15 @@ def affine_in_torques(q: Any, v: Any, p: BodyParams) -> tuple[Any, Any, Any]:
 
     a0 = M^-1 (-c - g) [rad/s^2]; a_k = M^-1 B e_k [rad/(s^2 N m)]. For the
     torque filters, which need q'' as a function of the torques they choose.
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    v : array (..., 3)
+        Their rates q' [rad/s].
+    p : BodyParams
+        The body.
     """
     m = mass_matrix(q, p)
     shape = np.shape(q)[:-1] + (2,)
@@ -220,7 +317,21 @@ def affine_in_torques(q: Any, v: Any, p: BodyParams) -> tuple[Any, Any, Any]:
 
 
 def contact_force(q: Any, v: Any, vdot: Any, hip_force: Any, p: BodyParams) -> Vec2:
-    """World force [N] of the log on the foot: sum_i m_i (a_i + g y) - F_hip."""
+    """World force [N] of the log on the foot: sum_i m_i (a_i + g y) - F_hip.
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    v : array (..., 3)
+        Their rates q' [rad/s].
+    vdot : array (..., 3)
+        q'' [rad/s^2].
+    hip_force : array (..., 2)
+        Force on the hip mass m1 [F_x, F_y] [N], world frame.
+    p : BodyParams
+        The body.
+    """
     a0, a1, a2 = accelerations(q, v, vdot, p)
     fx = p.m0 * a0[0] + p.m1 * a1[0] + p.m2 * a2[0] - hip_force[..., 0]
     fy = p.m0 * (a0[1] + p.g) + p.m1 * (a1[1] + p.g) + p.m2 * (a2[1] + p.g) - hip_force[..., 1]
@@ -228,7 +339,21 @@ def contact_force(q: Any, v: Any, vdot: Any, hip_force: Any, p: BodyParams) -> V
 
 
 def contact_outputs(q: Any, v: Any, tau: Any, hip_force: Any, p: BodyParams) -> Any:
-    """[F_n, F_t, friction demand, contact position on the foot] [N, N, 1, m], shape (..., 4)."""
+    """[F_n, F_t, friction demand, contact position on the foot] [N, N, 1, m], shape (..., 4).
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    v : array (..., 3)
+        Their rates q' [rad/s].
+    tau : array (..., 2)
+        Joint torques [tau1, tau2] [N m].
+    hip_force : array (..., 2)
+        Force on the hip mass m1 [F_x, F_y] [N], world frame.
+    p : BodyParams
+        The body.
+    """
     theta = q[..., 0]
     vdot = forward_dynamics(q, v, tau, hip_force, p)
     f_n, f_t = rc.split_contact_force(contact_force(q, v, vdot, hip_force, p), theta)
@@ -236,7 +361,17 @@ def contact_outputs(q: Any, v: Any, tau: Any, hip_force: Any, p: BodyParams) -> 
 
 
 def energy(q: Any, v: Any, p: BodyParams) -> tuple[Any, Any]:
-    """(kinetic, potential) energy [J]; potential is zero at y = 0 (the log's axis)."""
+    """(kinetic, potential) energy [J]; potential is zero at y = 0 (the log's axis).
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    v : array (..., 3)
+        Their rates q' [rad/s].
+    p : BodyParams
+        The body.
+    """
     masses = (p.m0, p.m1, p.m2)
     kinetic = sum(0.5 * m * _dot(vi, vi) for m, vi in zip(masses, velocities(q, v, p), strict=True))
     potential = sum(m * p.g * pi[1] for m, pi in zip(masses, positions(q, p), strict=True))
@@ -263,6 +398,11 @@ def equilibrium(p: BodyParams) -> Equilibrium:
     sin(alpha) = -(m_total l0 + m2 l2 sin beta0) / ((m1 + m2) l1). For the
     default beta0 = -pi/6 that is alpha = 0 exactly; for the text's -0.5 it is
     alpha = -6.55 mrad. Torques: tau1 = m_total g l0, tau2 = -m2 g l2 sin beta0.
+
+    Parameters
+    ----------
+    p : BodyParams
+        The body.
     """
     s_alpha = -(p.total_mass * p.l0 + p.m2 * p.l2 * np.sin(p.beta0)) / ((p.m1 + p.m2) * p.l1)
     if abs(s_alpha) > 1:
@@ -277,5 +417,15 @@ def equilibrium(p: BodyParams) -> Equilibrium:
 
 
 def singular_instances(theta: np.ndarray, p: BodyParams, tol: float = 1e-6) -> np.ndarray:
-    """Indices where |l0 - r theta| <= tol [m]: the foot transmits no moment there."""
+    """Indices where |l0 - r theta| <= tol [m]: the foot transmits no moment there.
+
+    Parameters
+    ----------
+    theta : array (N,)
+        Foot tilts [rad].
+    p : BodyParams
+        The body.
+    tol : float
+        Distance [m] of the contact from the ankle that counts as singular.
+    """
     return np.flatnonzero(np.abs(rc.contact_distance(np.asarray(theta, float), p)) <= tol)

@@ -98,6 +98,11 @@ def stick_figure(q: Any, body: BodyParams) -> dict[str, np.ndarray]:
     """World points [m] of the heel, toe, ankle, hip, head and contact for q = (theta, alpha, beta).
 
     q may carry a leading batch axis, shape (..., 3); each point has shape (..., 3).
+
+    Parameters
+    ----------
+    body : BodyParams
+        The body.
     """
     q = np.asarray(q, float)
     theta = q[..., 0]

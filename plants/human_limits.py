@@ -213,7 +213,15 @@ class TorqueLimits:
         return np.array([np.inf if r is None else r for r in (self.tau1_rate_max, self.tau2_rate_max)])
 
     def admits(self, tau: ArrayLike, tol: float = 0.0) -> np.ndarray:
-        """Mask of torques [tau1, tau2] (shape (..., 2)) within the bounds, to tol [N m]."""
+        """Mask of torques [tau1, tau2] (shape (..., 2)) within the bounds, to tol [N m].
+
+        Parameters
+        ----------
+        tau : array (..., 2)
+            Torques [tau1, tau2] [N m].
+        tol : float
+            Slack [N m].
+        """
         tau = np.asarray(tau, dtype=float)
         return np.all((tau >= self.lower - tol) & (tau <= self.upper + tol), axis=-1)
 

@@ -57,7 +57,13 @@ class SingularFootError(RuntimeError):
 
 
 def check_batch_size(batch_size: int) -> int:
-    """A positive int, or a ValueError that says so."""
+    """A positive int, or a ValueError that says so.
+
+    Parameters
+    ----------
+    batch_size : int
+        Instances N, an int >= 1.
+    """
     if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
         raise ValueError(f"batch_size = {batch_size!r}: must be a positive integer")
     return int(batch_size)
@@ -150,12 +156,15 @@ def HumanOnLog_(T):
             output.SetFromVector(np.stack(cols, axis=-1).reshape(-1))
 
         def get_tau_input_port(self):
+            """The ``tau`` input port: [tau1, tau2] [N m] per instance."""
             return self._tau
 
         def get_hip_force_input_port(self):
+            """The ``hip_force`` input port: [F_x, F_y] [N] per instance, world frame."""
             return self._hip
 
         def get_frozen_input_port(self):
+            """The ``frozen`` input port: 1 per instance whose state is held."""
             return self._frozen
 
     return Impl
@@ -168,6 +177,11 @@ def linearize_at_equilibrium(params: BodyParams = BodyParams(), output: str = "s
     """Drake's Linearize of HumanOnLog at the equilibrium (tau = tau_eq, no hip force).
 
     Input: ``tau``; output: the named port. Returns a pydrake LinearSystem.
+
+    Parameters
+    ----------
+    params : BodyParams
+        The body.
     """
     from pydrake.systems.primitives import Linearize
 

@@ -21,6 +21,13 @@ def rigid_lean(com_x: float, p: BodyParams) -> np.ndarray:
     value, zero velocity; the leg angle alpha solves
     m_t (COM_x + l0) = -(m1 + m2) l1 sin(alpha) - m2 l2 sin(alpha + eta)
     in closed form. Returns the plant state [theta, alpha, beta, rates].
+
+    Parameters
+    ----------
+    com_x : float
+        The wanted COM_x [m].
+    p : BodyParams
+        The body.
     """
     eq = dynamics.equilibrium(p)
     eta = eq.state[2] - eq.state[1]
@@ -46,6 +53,13 @@ def foot_roll(com_x: float, p: BodyParams) -> np.ndarray:
 
     (Rolling the foot alone under a fixed leg and torso would not do: the
     ankle then rises on both sides and COM_x >= 0 for every theta.)
+
+    Parameters
+    ----------
+    com_x : float
+        The wanted COM_x [m].
+    p : BodyParams
+        The body.
     """
     eq = dynamics.equilibrium(p)
 
@@ -73,7 +87,17 @@ FAMILIES: dict[str, Callable[[float, BodyParams], np.ndarray]] = {
 
 
 def initial_state(family: str, com_x: float, p: BodyParams) -> np.ndarray:
-    """The state of the named family with the given COM_x [m]."""
+    """The state of the named family with the given COM_x [m].
+
+    Parameters
+    ----------
+    family : str
+        A name in FAMILIES.
+    com_x : float
+        The wanted COM_x [m].
+    p : BodyParams
+        The body.
+    """
     try:
         make = FAMILIES[family]
     except KeyError:

@@ -96,18 +96,44 @@ def clip_activation(a: Any) -> Any:
 
 
 def out_of_range(a: np.ndarray) -> np.ndarray:
-    """Boolean mask of float activations outside [0, 1] (NaN included)."""
+    """Boolean mask of float activations outside [0, 1] (NaN included).
+
+    Parameters
+    ----------
+    a : array
+        Activations [1].
+    """
     a = np.asarray(a, dtype=float)
     return ~((a >= 0.0) & (a <= 1.0))
 
 
 def muscle_forces(a: Any, f_max: Any, f0: Any) -> Any:
-    """F_i = clip(a_i) F_i^max + F_i^0 [N], shape (..., 4); >= 0 whenever F^0 >= 0."""
+    """F_i = clip(a_i) F_i^max + F_i^0 [N], shape (..., 4); >= 0 whenever F^0 >= 0.
+
+    Parameters
+    ----------
+    a : array (..., 4)
+        Activations [1], clipped to [0, 1].
+    f_max : array (4,)
+        Maximal forces [N].
+    f0 : array (4,)
+        Forces at zero activation [N].
+    """
     return clip_activation(a) * np.asarray(f_max) + np.asarray(f0)
 
 
 def activation_rate(u: Any, e: Any, muscle: MuscleParams) -> Any:
-    """de/dt [1/s] of the effective activation e toward the (clipped) input u; see the module docstring."""
+    """de/dt [1/s] of the effective activation e toward the (clipped) input u; see the module docstring.
+
+    Parameters
+    ----------
+    u : array
+        The commanded activation [1], clipped to [0, 1].
+    e : array
+        The effective activation [1].
+    muscle : MuscleParams
+        The activation and deactivation time constants and smoothing.
+    """
     d = u - e
     rate_act, rate_deact = 1.0 / muscle.tau_act, 1.0 / muscle.tau_deact
     if muscle.activation_smoothing > 0:
@@ -230,12 +256,15 @@ def MuscleActuators_(T):
             output.SetFromVector(np.asarray(a - clip_activation(a)).reshape(-1))
 
         def get_activation_input_port(self):
+            """The ``activation`` input port: commanded activations a1..a4 [1] per instance."""
             return self._activation
 
         def get_state_input_port(self):
+            """The ``state`` input port: the plant's [theta, alpha, beta, rates] per instance."""
             return self._state
 
         def get_tau_output_port(self):
+            """The ``tau`` output port: [tau1, tau2] [N m] per instance."""
             return self.GetOutputPort("tau")
 
     return Impl

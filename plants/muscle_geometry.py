@@ -107,6 +107,13 @@ def check_compatible(body: BodyParams, muscle: MuscleParams) -> None:
     """Raise ValueError if the insertions do not lie on the segments they belong to.
 
     G (at l5 from the ankle) and P (at l6 below the hip) must lie on the leg.
+
+    Parameters
+    ----------
+    body : BodyParams
+        The body.
+    muscle : MuscleParams
+        The muscles' geometry and strengths.
     """
     for name in ("l5", "l6"):
         if getattr(muscle, name) >= body.l1:
@@ -117,7 +124,17 @@ def check_compatible(body: BodyParams, muscle: MuscleParams) -> None:
 
 
 def insertion_points(q: Any, body: BodyParams, muscle: MuscleParams) -> InsertionPoints:
-    """B, C, D, E, G, P, Q, R [m], world frame, for q = (theta, alpha, beta) [rad] on the last axis."""
+    """B, C, D, E, G, P, Q, R [m], world frame, for q = (theta, alpha, beta) [rad] on the last axis.
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    body : BodyParams
+        The body.
+    muscle : MuscleParams
+        The muscles' geometry and strengths.
+    """
     ankle, hip, head = dynamics.positions(q, body)
     (tx, ty), _ = rc.contact_frame(q[..., 0])
     # Unit vectors from the plant's own points, so no kinematic formula is typed twice.
@@ -147,7 +164,17 @@ def _muscle_lines(pts: InsertionPoints) -> tuple[tuple[Vec2, Vec2, Vec2], ...]:
 
 
 def muscle_lengths(q: Any, body: BodyParams, muscle: MuscleParams) -> Any:
-    """Origin-to-insertion lengths [m] of muscles 1..4, shape (..., 4): |G-D|, |G-E|, |R-Q|, |R-P|."""
+    """Origin-to-insertion lengths [m] of muscles 1..4, shape (..., 4): |G-D|, |G-E|, |R-Q|, |R-P|.
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    body : BodyParams
+        The body.
+    muscle : MuscleParams
+        The muscles' geometry and strengths.
+    """
     lines = _muscle_lines(insertion_points(q, body, muscle))
     return _stack([_norm(_sub(i, o)) for o, i, _ in lines])
 
@@ -158,6 +185,13 @@ def lever_arms(q: Any, body: BodyParams, muscle: MuscleParams) -> Any:
     r_i [N m per N] is the torque that unit tension in muscle i exerts on its
     distal segment (the leg for 1, 2; the torso for 3, 4) about its joint,
     counter-clockwise positive: the sign the plant's tau1, tau2 carry.
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    body : BodyParams
+        The body.
     """
     lines = _muscle_lines(insertion_points(q, body, muscle))
     return _stack([_cross(_sub(i, j), _sub(o, j)) / _norm(_sub(o, i)) for o, i, j in lines])
@@ -169,6 +203,15 @@ def moment_arms(q: Any, body: BodyParams, muscle: MuscleParams) -> Any:
     h_i = PAPER_SIGNS[i] * r_i, so that tau1 = F2 h2 - F1 h1 and
     tau2 = F4 h4 - F3 h3 hold exactly. At the default equilibrium
     h = (0.12, 0.12, -0.100, -0.173) m.
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    body : BodyParams
+        The body.
+    muscle : MuscleParams
+        The muscles' geometry and strengths.
     """
     r = lever_arms(q, body, muscle)
     return r * np.asarray(PAPER_SIGNS)
@@ -179,6 +222,13 @@ def joint_torques(forces: Any, h: Any) -> Any:
 
     tau1 acts on the leg and, reversed, on the foot; tau2 on the torso and,
     reversed, on the leg: the plant's ``tau`` input.
+
+    Parameters
+    ----------
+    forces : array (..., 4)
+        Muscle tensions [N], >= 0.
+    h : array (..., 4)
+        Moment arms [m] (moment_arms).
     """
     f = [forces[..., i] * h[..., i] for i in range(4)]
     return _stack([f[1] - f[0], f[3] - f[2]])
@@ -189,6 +239,15 @@ def paper_ankle_moment_arms(q: Any, body: BodyParams, muscle: MuscleParams) -> A
 
     s_a = l4 l5 sin(pi/2 - theta + alpha). The text's |F - D| and |F - E| name
     an undefined point F; G is meant (NOTES.md). Equal to ``moment_arms``.
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    body : BodyParams
+        The body.
+    muscle : MuscleParams
+        The muscles' geometry and strengths.
     """
     theta, alpha = q[..., 0], q[..., 1]
     s_a = muscle.l4 * muscle.l5 * np.sin(0.5 * np.pi - theta + alpha)
@@ -203,6 +262,15 @@ def paper_hip_moment_arms(q: Any, body: BodyParams, muscle: MuscleParams) -> Any
     C->Q and C->R is pi/2 + alpha - beta (NOTES.md), so at the equilibrium
     this gives h3 = -0.058 m where the geometry gives -0.100 m. Kept only to
     show the difference.
+
+    Parameters
+    ----------
+    q : array (..., 3)
+        Generalized coordinates (theta, alpha, beta) [rad] on the last axis.
+    body : BodyParams
+        The body.
+    muscle : MuscleParams
+        The muscles' geometry and strengths.
     """
     alpha, beta = q[..., 1], q[..., 2]
     s_h = muscle.l6 * muscle.l7 * np.sin(np.pi - alpha - beta)

@@ -36,7 +36,13 @@ Vec2 = tuple[Any, Any]
 
 
 def contact_frame(theta: Any) -> tuple[Vec2, Vec2]:
-    """Unit tangent t (along the foot) and outward normal n at the contact."""
+    """Unit tangent t (along the foot) and outward normal n at the contact.
+
+    Parameters
+    ----------
+    theta : float or array
+        The foot's tilt [rad].
+    """
     s, c = np.sin(theta), np.cos(theta)
     return (c, s), (-s, c)
 
@@ -45,38 +51,87 @@ def contact_distance(theta: Any, p: BodyParams) -> Any:
     """d = l0 - r theta [m]: the contact's position along the foot, from the ankle.
 
     Positive toward the toe. The foot's heel is at -p.heel, its toe at p.toe.
+
+    Parameters
+    ----------
+    theta : float or array
+        The foot's tilt [rad].
+    p : BodyParams
+        The body.
     """
     return p.l0 - p.r * theta
 
 
 def contact_point(theta: Any, p: BodyParams) -> Vec2:
-    """World position [m] of the contact point M = r n(theta) on the log."""
+    """World position [m] of the contact point M = r n(theta) on the log.
+
+    Parameters
+    ----------
+    theta : float or array
+        The foot's tilt [rad].
+    p : BodyParams
+        The body.
+    """
     return -p.r * np.sin(theta), p.r * np.cos(theta)
 
 
 def ankle_position(theta: Any, p: BodyParams) -> Vec2:
-    """World position [m] of the ankle (mass m0): p0 = r n - d t."""
+    """World position [m] of the ankle (mass m0): p0 = r n - d t.
+
+    Parameters
+    ----------
+    theta : float or array
+        The foot's tilt [rad].
+    p : BodyParams
+        The body.
+    """
     (tx, ty), (nx, ny) = contact_frame(theta)
     d = contact_distance(theta, p)
     return p.r * nx - d * tx, p.r * ny - d * ty
 
 
 def ankle_jacobian(theta: Any, p: BodyParams) -> Vec2:
-    """dp0/dtheta = -d n [m/rad]."""
+    """dp0/dtheta = -d n [m/rad].
+
+    Parameters
+    ----------
+    theta : float or array
+        The foot's tilt [rad].
+    p : BodyParams
+        The body.
+    """
     _, (nx, ny) = contact_frame(theta)
     d = contact_distance(theta, p)
     return -d * nx, -d * ny
 
 
 def ankle_curvature(theta: Any, p: BodyParams) -> Vec2:
-    """d^2 p0 / dtheta^2 = r n + d t [m/rad^2]."""
+    """d^2 p0 / dtheta^2 = r n + d t [m/rad^2].
+
+    Parameters
+    ----------
+    theta : float or array
+        The foot's tilt [rad].
+    p : BodyParams
+        The body.
+    """
     (tx, ty), (nx, ny) = contact_frame(theta)
     d = contact_distance(theta, p)
     return p.r * nx + d * tx, p.r * ny + d * ty
 
 
 def foot_point(theta: Any, s: Any, p: BodyParams) -> Vec2:
-    """World position [m] of the material point of the foot s metres ahead of the ankle."""
+    """World position [m] of the material point of the foot s metres ahead of the ankle.
+
+    Parameters
+    ----------
+    theta : float or array
+        The foot's tilt [rad].
+    s : float or array
+        Distance [m] along the foot from the ankle, toe-side positive.
+    p : BodyParams
+        The body.
+    """
     (tx, ty), _ = contact_frame(theta)
     ax, ay = ankle_position(theta, p)
     return ax + s * tx, ay + s * ty
@@ -86,6 +141,13 @@ def split_contact_force(force: Vec2, theta: Any) -> tuple[Any, Any]:
     """The log's force on the foot as (F_n, F_t) [N] in the contact frame.
 
     F_n > 0 presses the foot onto the log; F_t is positive toward the toe.
+
+    Parameters
+    ----------
+    force : (F_x, F_y)
+        World force [N] of the log on the foot.
+    theta : float or array
+        The foot's tilt [rad].
     """
     (tx, ty), (nx, ny) = contact_frame(theta)
     fx, fy = force
@@ -97,5 +159,12 @@ def friction_demand(f_n: Any, f_t: Any) -> Any:
 
     Meaningful while F_n > 0; negative (or infinite) once the foot pulls on the
     log, which the fall monitor reports as lift-off instead.
+
+    Parameters
+    ----------
+    f_n : float or array
+        Normal force [N].
+    f_t : float or array
+        Tangential force [N].
     """
     return np.abs(f_t) / f_n

@@ -17,7 +17,7 @@ sample, both ends of each period). The torque controller's safety filter
 (``systems.safety_filter``) keeps the same limits, read from the same
 ``ValidityLimits``, with margins of its own on friction and normal force. A
 run *succeeds* when it is stabilized (the paper's criterion,
-``systems.simulation.StabilizationCriterion``) and valid.
+``systems.loop.simulation.StabilizationCriterion``) and valid.
 
 Friction coefficient: static friction of a rubber shoe sole on dry wood is
 about 0.5-0.8 (e.g. Grönqvist et al. 1989, Ergonomics 32:979; the
@@ -99,6 +99,10 @@ def margins(
     tau : (N, 2) applied torques [tau1, tau2] [N m].
 
     Units per column: N, N, m, N m, N m, rad. An unchecked limit has margin +inf.
+    body : BodyParams
+        The body.
+    limits : ValidityLimits
+        The verdict's limits.
     """
     f_n, f_t, s = contact[:, 0], contact[:, 1], contact[:, 3]
     n = len(q)
@@ -134,7 +138,13 @@ def first_violation(first_times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def is_valid(worst_margins: np.ndarray) -> np.ndarray:
-    """The verdict: a run is valid when no margin ever went below zero; (N, 6) -> (N,) bool."""
+    """The verdict: a run is valid when no margin ever went below zero; (N, 6) -> (N,) bool.
+
+    Parameters
+    ----------
+    worst_margins : array (N, len(MARGIN_COLUMNS))
+        Each run's worst margin of each limit.
+    """
     return np.all(worst_margins >= 0.0, axis=1)
 
 

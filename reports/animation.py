@@ -65,7 +65,8 @@ def shared_meshcat() -> Meshcat:
 
 
 def external_references(html: str) -> list[str]:
-    """URLs that a page would load from outside itself: script/link/img/iframe src or href, CSS @import."""
+    """URLs that the page ``html`` would load from outside itself: script/link/img/iframe src or href,
+    CSS @import."""
     return [m.group(3) for m in _EXTERNAL.finditer(html)] + _CSS_IMPORT.findall(html)
 
 

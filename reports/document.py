@@ -24,25 +24,36 @@ from logbalance.reports import statistics as st
 
 @dataclass
 class Doc:
-    """A report as a list of blocks (headings, paragraphs, tables, figures, code), rendered twice."""
+    """A report as a list of blocks (headings, paragraphs, tables, figures, code), rendered twice.
+
+    Attributes
+    ----------
+    blocks : list of tuple
+        The blocks in order, each (kind, ...): ("h", level, text), ("p", text),
+        ("table", header, rows), ("figure", png, caption), ("code", text).
+    """
 
     blocks: list[tuple] = field(default_factory=list)
 
     def heading(self, text: str, level: int = 2) -> None:
+        """Add a heading ``text`` at ``level`` (1 the title, 2 a section)."""
         self.blocks.append(("h", level, text))
 
     def para(self, text: str) -> None:
+        """Add a paragraph ``text`` (`code` spans allowed)."""
         self.blocks.append(("p", text))
 
     def table(self, header: list[str], rows: list[list[str]]) -> None:
-        # An empty table still says so, rather than leaving a bare header.
+        """Add a table with the column names ``header`` and the cells ``rows``; "no runs" if it has none."""
         rows = rows or [["no runs", *[""] * (len(header) - 1)]]
         self.blocks.append(("table", header, rows))
 
     def figure(self, png: Path, caption: str) -> None:
+        """Add the figure file ``png`` with its ``caption``."""
         self.blocks.append(("figure", png, caption))
 
     def code(self, text: str) -> None:
+        """Add a preformatted block ``text``."""
         self.blocks.append(("code", text))
 
 

@@ -6,11 +6,13 @@ a1..a4 [1]. The muscle controller is drawn in colour, the torque controller
 from the same initial state thin and black on the first two panels (the
 paper draws it so). Both start from the rigid lean with the given COM_x(0).
 
-Reports otherwise read results files only; this one is the exception the
-issue asks for (``muscle_figure`` simulates, ``plot_muscle_figure`` only
-draws), so the drawing can also be fed from recorded trajectories.
+The figure is drawn from trajectory tables only (the simulator's
+trajectory columns, the muscle run with F1..F4 and a1..a4);
+``logbalance.studies.muscle_comparison`` simulates the two runs and writes
+them:
 
-    python -m logbalance.reports.muscle_figure --com-x 0.01 --out DIR
+    python -m logbalance.studies.muscle_comparison --com-x 0.01 --out DIR
+    python -m logbalance.reports.muscle_figure DIR/muscle.parquet DIR/torque.parquet
 
 writes DIR/muscle_figure.png and .svg.
 """
@@ -24,41 +26,31 @@ from pathlib import Path
 import pandas as pd
 from matplotlib.figure import Figure
 
-from logbalance.plants.body_params import BodyParams
-from logbalance.plants.initial_conditions import rigid_lean
 from logbalance.reports.figures import save
-from logbalance.systems.loop.simulation import BatchSimulator
-from logbalance.systems.muscle_controller.muscle_controller_params import MuscleControl
-from logbalance.systems.torque_controller.controller_params import ControllerParams
 
 ANGLE_STYLE = {"theta": "tab:blue", "alpha": "tab:orange", "beta": "tab:purple"}
 MUSCLE_STYLE = {"1": "tab:blue", "2": "tab:orange", "3": "tab:green", "4": "tab:red"}
 
 
-def simulate_pair(
-    com_x0: float,
-    *,
-    horizon: float = 10.0,
-    body: BodyParams = BodyParams(),
-    controller: ControllerParams = ControllerParams(),
-    muscles: MuscleControl = MuscleControl(enabled=True),
-    record_period: float = 0.01,
-) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(muscle, torque) trajectories [TRAJECTORY_COLUMNS (+ MUSCLE_COLUMNS)] from rigid_lean(com_x0 [m])."""
-    if not muscles.enabled:
-        raise ValueError("simulate_pair: muscles.enabled must be True (the torque run is made alongside)")
-    x0 = rigid_lean(com_x0, body)[None]
-    out = []
-    for mc in (muscles, MuscleControl()):
-        sim = BatchSimulator(body=body, controller=controller, horizon=horizon, muscles=mc)
-        out.append(sim.run(x0, record=[0], record_period=record_period).trajectories[0])
-    return out[0], out[1]
-
-
 def plot_muscle_figure(
     muscle: pd.DataFrame, torque: pd.DataFrame | None, path: str | os.PathLike
 ) -> tuple[Path, Path]:
-    """Draw the four panels (see the module docstring) and save ``path``.png and .svg."""
+    """Draw the four panels (see the module docstring) and save ``path``.png and .svg.
+
+    Parameters
+    ----------
+    muscle : DataFrame
+        The muscle run's trajectory: t [s], COM_x [m], theta, alpha, beta [rad], F1..F4 [N], a1..a4 [1].
+    torque : DataFrame or None
+        The torque run's trajectory from the same start (t, COM_x, the angles); None: not drawn.
+    path : path-like
+        Where to save, without suffix.
+
+    Returns
+    -------
+    (Path, Path)
+        The PNG and the SVG.
+    """
     fig = Figure(figsize=(7.0, 8.0), layout="constrained")
     axes = fig.subplots(4, 1, sharex=True)
     ax_com, ax_angle, ax_force, ax_act = axes
@@ -89,35 +81,22 @@ def plot_muscle_figure(
     return save(fig, path)
 
 
-def muscle_figure(
-    com_x0: float,
-    out_dir: str | os.PathLike,
-    *,
-    horizon: float = 10.0,
-    muscles: MuscleControl = MuscleControl(enabled=True),
-    name: str = "muscle_figure",
-) -> tuple[Path, Path]:
-    """Simulate the muscle and torque controllers from rigid_lean(com_x0 [m]) and save the figure."""
-    muscle, torque = simulate_pair(com_x0, horizon=horizon, muscles=muscles)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    return plot_muscle_figure(muscle, torque, out / name)
-
-
 def main(argv: list[str] | None = None) -> None:
+    """Draw the figure from the trajectory files named on the command line ``argv``; print the files."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--com-x", type=float, default=0.01, help="initial COM_x [m] (rigid lean)")
-    parser.add_argument("--out", required=True, help="output directory")
-    parser.add_argument("--horizon", type=float, default=10.0, help="simulated time [s]")
-    parser.add_argument("--layers", default="case1", help="muscle controller layers: case1 or switched")
-    parser.add_argument("--activation-dynamics", action="store_true", help="first-order activation dynamics")
-    args = parser.parse_args(argv)
-    from logbalance.plants.muscle_params import MuscleParams
-
-    muscles = MuscleControl(
-        enabled=True, layers=args.layers, actuators=MuscleParams(activation_dynamics=args.activation_dynamics)
+    parser.add_argument("muscle", type=Path, help="the muscle run's trajectory (parquet)")
+    parser.add_argument(
+        "torque", type=Path, nargs="?", help="the torque run's trajectory (parquet), optional"
     )
-    for path in muscle_figure(args.com_x, args.out, horizon=args.horizon, muscles=muscles):
+    parser.add_argument("--out", type=Path, help="figure path without suffix (default: beside MUSCLE)")
+    args = parser.parse_args(argv)
+    try:
+        muscle = pd.read_parquet(args.muscle)
+        torque = pd.read_parquet(args.torque) if args.torque is not None else None
+    except (OSError, ValueError) as err:
+        raise SystemExit(f"muscle_figure: error: {err}") from None
+    out = args.out if args.out is not None else args.muscle.parent / "muscle_figure"
+    for path in plot_muscle_figure(muscle, torque, out):
         print(path)
 
 

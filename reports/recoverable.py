@@ -42,7 +42,7 @@ VALIDITY_LIMITS = "validity.torque_limits"
 CONTROLLER_LIMITS = "controller.torque_limits"
 #: Column of the friction coefficient, and where studies from before the verdict kept it.
 MU, BODY_MU = "validity.mu", "body.mu"
-#: The friction coefficient assumed where a study records none: the simulator's default, then and now.
+#: The friction coefficient assumed where a study records none: the simulator's default.
 DEFAULT_MU = ValidityLimits.mu
 #: The label of the muscles' torque capacity near upright; a muscle-driven sweep is compared with it.
 MUSCLES = "muscles"
@@ -57,7 +57,8 @@ _ABSENT = object()
 class RecoverableRange:
     """The recoverable initial COM_x of one limit set at one friction coefficient [m], each edge as a bracket.
 
-    low, high: the last leans recovered backward and forward; low_beyond,
+    limits: the limit set's label (``limits_label``). low, high: the last
+    leans recovered backward and forward; low_beyond,
     high_beyond: the first leans beyond them where no trajectory was found
     (nan where the search recovered its outer point: the edge lies beyond it).
     mu: the friction coefficient of the search [1]; mu_assumed: True where the

@@ -23,27 +23,32 @@ from pathlib import Path
 
 import pandas as pd
 
-from logbalance.reports.statistics import VALID_SUCCESS, success_mask, usable, wilson_interval
+from logbalance.plants.validation import InputError
+from logbalance.reports.rates import VALID_SUCCESS, success_mask, usable, wilson_interval
 from logbalance.results.study_files import read_json_object
 
 #: The baseline's "criterion": valid success (the results' success column).
 CRITERION = "valid"
 
 
-class GateInputError(ValueError):
-    """An input the gate cannot judge; the message is the one line it prints."""
+class GateInputError(InputError):
+    """An input the gate cannot judge (a missing or bad study directory or baseline); the message is the
+    one line it prints."""
 
 
 def success(study_dir: Path) -> tuple[int, int]:
     """(valid successes, runs) of the study directory ``study_dir``, error rows left out.
 
-    Raises FileNotFoundError without DIR/results.parquet and GateInputError when
-    the table has no ``success`` column.
+    Raises GateInputError without DIR/results.parquet and when the table has
+    no ``success`` column.
     """
     path = study_dir / "results.parquet"
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: no results (run `logbalance run SPEC --out {study_dir}` first)")
-    table = usable(pd.read_parquet(path))
+        raise GateInputError(f"{path}: no results (run `logbalance run SPEC --out {study_dir}` first)")
+    try:
+        table = usable(pd.read_parquet(path))
+    except (OSError, ValueError) as err:  # pyarrow's ArrowInvalid is a ValueError
+        raise GateInputError(f"{path}: not a results table ({err})") from None
     if VALID_SUCCESS not in table:
         raise GateInputError(
             f"{path}: no `{VALID_SUCCESS}` column (a table from before the validity verdict); "
@@ -53,17 +58,23 @@ def success(study_dir: Path) -> tuple[int, int]:
 
 
 def baseline_rate(path: Path) -> float:
-    """The valid-success rate [1] a baseline file ``path`` records; GateInputError for any other criterion."""
+    """The valid-success rate [1] a baseline file ``path`` records; GateInputError for any other criterion.
+
+    A file ``read_json_object`` refuses (not JSON, not an object) is a GateInputError too.
+    """
     try:
         baseline = read_json_object(path)
-    except ValueError as err:
-        raise GateInputError(str(err)) from None
+    except (InputError, OSError) as err:
+        raise GateInputError(f"{path}: {err}" if isinstance(err, OSError) else str(err)) from None
     if baseline.get("criterion") != CRITERION or "rate" not in baseline:
         raise GateInputError(
             f"{path}: not a valid-success baseline (criterion {baseline.get('criterion')!r}, "
             f"want {CRITERION!r}); write one with --update"
         )
-    return float(baseline["rate"])
+    rate = baseline["rate"]
+    if isinstance(rate, bool) or not isinstance(rate, int | float) or not 0 <= rate <= 1:
+        raise GateInputError(f"{path}: rate = {rate!r} must be a number in [0, 1]")
+    return float(rate)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -84,9 +95,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"regression gate: baseline {args.baseline} set to {k}/{n} valid successes")
             return 0
         if not args.baseline.is_file():
-            raise FileNotFoundError(f"{args.baseline}: no baseline (create it with --update)")
+            raise GateInputError(f"{args.baseline}: no baseline (create it with --update)")
         baseline = baseline_rate(args.baseline)
-    except (FileNotFoundError, GateInputError) as err:
+    except GateInputError as err:
         print(f"regression gate: error: {err}", file=sys.stderr)
         return 2
     interval = wilson_interval(k, n)

@@ -98,7 +98,7 @@ def render_html(
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Command line: render_check HTML PNG."""
+    """Command line ``argv``: render_check HTML PNG."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("html", type=Path)
     parser.add_argument("png", type=Path)

@@ -42,7 +42,10 @@ LABELS = {
 
 
 def case_spans(t: np.ndarray, case: np.ndarray) -> list[tuple[float, float, int]]:
-    """Runs of constant case as (t_start, t_end, case) [s]; a run ends where the next begins."""
+    """Runs of constant ``case`` over the sample times ``t`` [s] as (t_start, t_end, case).
+
+    A run ends where the next begins.
+    """
     t, case = np.asarray(t, float), np.asarray(case)
     if t.size == 0:
         return []

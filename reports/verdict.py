@@ -42,7 +42,6 @@ PAPER_PROTOCOL: tuple[tuple[str, Any, str], ...] = (
     ("kicks.std", 80.0, "N"),
     ("initial.family", "equilibrium", ""),
 )
-_MISSING = object()
 
 
 @dataclass(frozen=True)

@@ -181,7 +181,17 @@ def _line(name: str, points: Sequence[np.ndarray], thickness: float) -> LinePrim
 
 
 def scene_update(points: dict[str, np.ndarray], body: BodyParams, stamp_ns: int) -> SceneUpdate:
-    """One SceneUpdate of the stick figure; ``points`` as from ``scene.stick_figure`` for one q."""
+    """One SceneUpdate of the stick figure.
+
+    Parameters
+    ----------
+    points : dict of str to ndarray
+        The figure's points [m], world frame, as ``scene.stick_figure`` gives them for one q.
+    body : BodyParams
+        The body (the log's radius, the masses' sizes).
+    stamp_ns : int
+        The update's time stamp [ns].
+    """
     stamp = Timestamp()
     stamp.FromNanoseconds(stamp_ns)
     q_log = scene.log_rotation().ToQuaternion()
@@ -313,6 +323,11 @@ def read_mcap(path: str | os.PathLike) -> list[pd.DataFrame]:
 
     Columns come from the decoded messages' own fields, rows from their
     sequence numbers. The scene channel is not read back (it is derived).
+
+    Parameters
+    ----------
+    path : path-like
+        The log.
 
     Returns
     -------

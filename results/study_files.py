@@ -1,9 +1,18 @@
-"""A study directory's files, read: the results table, the manifest, the trajectory log's path.
+"""A study directory's file names, and reading a finished study: the results, the manifest, the log.
 
-A study directory DIR, as ``logbalance run`` writes it, holds
-DIR/results.parquet (one row per scenario), DIR/manifest.json (the spec as
-given and resolved, seed, versions, timings) and optionally
-DIR/trajectories.mcap. Nothing here computes: it reads.
+A study directory DIR, as ``logbalance run`` writes it, holds::
+
+    manifest.json                  the study's record (``results.manifest``: its fixed layout)
+    results.parquet                every chunk's rows, sorted by scenario (``results.schema``)
+    chunks/chunk_00012.parquet     one per finished chunk, its record in the file's metadata
+                                   (``results.chunks``)
+    chunks/<table>/chunk_00012.parquet, <table>.parquet
+                                   side tables of a study kind that has them (a recoverable-set
+                                   study's ``solves``), per chunk and assembled
+    trajectories/chunk_00012.mcap  the recorded trajectories of a chunk, if the spec records any
+    trajectories.mcap              every chunk's recorded trajectories in one log (``results.mcap_log``)
+
+Nothing here computes: it names and reads.
 """
 
 from __future__ import annotations
@@ -16,25 +25,117 @@ from typing import Any
 
 import pandas as pd
 
+from logbalance.plants.validation import InputError
+from logbalance.results import manifest as manifest_layout
+
 RESULTS = "results.parquet"
 MANIFEST = "manifest.json"
 TRAJECTORIES = "trajectories.mcap"
+#: Folder of the chunk files (and of the side tables' chunk folders).
+CHUNKS = "chunks"
+#: Folder of the chunks' trajectory logs.
+TRAJECTORY_CHUNKS = "trajectories"
+
+
+def chunk_name(index: int, suffix: str = ".parquet") -> str:
+    """The file name of chunk ``index``, e.g. ``chunk_00012.parquet``.
+
+    Parameters
+    ----------
+    index : int
+        The chunk's number, >= 0.
+    suffix : str
+        The file's suffix.
+    """
+    return f"chunk_{index:05d}{suffix}"
+
+
+def chunk_path(out: Path, index: int) -> Path:
+    """DIR/chunks/chunk_<index>.parquet.
+
+    Parameters
+    ----------
+    out : Path
+        The study directory.
+    index : int
+        The chunk's number.
+    """
+    return out / CHUNKS / chunk_name(index)
+
+
+def side_chunk_path(out: Path, table: str, index: int) -> Path:
+    """DIR/chunks/<table>/chunk_<index>.parquet: one chunk's rows of a side table.
+
+    Parameters
+    ----------
+    out : Path
+        The study directory.
+    table : str
+        The side table's name, e.g. "solves".
+    index : int
+        The chunk's number.
+    """
+    return out / CHUNKS / table / chunk_name(index)
+
+
+def side_table_path(out: Path, table: str) -> Path:
+    """DIR/<table>.parquet: a side table assembled from its chunks.
+
+    Parameters
+    ----------
+    out : Path
+        The study directory.
+    table : str
+        The side table's name.
+    """
+    return out / f"{table}.parquet"
+
+
+def trajectory_chunk_path(out: Path, index: int) -> Path:
+    """DIR/trajectories/chunk_<index>.mcap: the trajectories chunk ``index`` recorded.
+
+    Parameters
+    ----------
+    out : Path
+        The study directory.
+    index : int
+        The chunk's number.
+    """
+    return out / TRAJECTORY_CHUNKS / chunk_name(index, ".mcap")
 
 
 def read_json_object(path: Path) -> dict[str, Any]:
-    """The JSON object in the file ``path``; a ValueError naming the file if it is not one."""
+    """The JSON object in the file ``path``; an InputError naming the file if it is not one.
+
+    Parameters
+    ----------
+    path : Path
+        A JSON file.
+    """
     try:
         value = json.loads(path.read_text())
     except json.JSONDecodeError as err:
-        raise ValueError(f"{path}: not valid JSON ({err})") from None
+        raise InputError(f"{path}: not valid JSON ({err})") from None
     if not isinstance(value, dict):
-        raise ValueError(f"{path}: must hold a JSON object, not {type(value).__name__}")
+        raise InputError(f"{path}: must hold a JSON object, not {type(value).__name__}")
     return value
 
 
 @dataclass(frozen=True)
 class Study:
-    """What a study directory holds: the results table, the manifest (maybe empty), the log's path."""
+    """What a study directory holds: the results table, the manifest (maybe empty), the log's path.
+
+    Attributes
+    ----------
+    directory : Path
+        The study directory.
+    results : DataFrame
+        DIR/results.parquet, one row per scenario.
+    manifest : dict
+        DIR/manifest.json (``results.manifest``), or {} where there is none.
+    trajectories : Path or None
+        DIR/trajectories.mcap, if the study recorded trajectories.
+    """
 
     directory: Path
     results: pd.DataFrame
@@ -46,7 +147,7 @@ def load_study(study_dir: str | os.PathLike) -> Study:
     """Read the study directory ``study_dir``; a missing results.parquet is a FileNotFoundError naming it.
 
     A missing manifest.json gives an empty manifest; one that is not a JSON
-    object is a ValueError naming the file.
+    object is an InputError naming the file.
     """
     directory = Path(study_dir)
     results_path = directory / RESULTS
@@ -65,24 +166,21 @@ def load_study(study_dir: str | os.PathLike) -> Study:
 def lookup(manifest: dict[str, Any], path: str) -> Any:
     """The value at dotted ``path`` (e.g. "validity.mu") in the manifest's resolved spec, else None.
 
-    The runner's layout is not fixed yet, so every nested object is searched,
-    those under a key containing "resolved" first (the resolved spec has the
-    defaults filled in; the spec as given may lack them).
+    Parameters
+    ----------
+    manifest : dict
+        A study's manifest (``Study.manifest``); may be empty.
+    path : str
+        Key path into the resolved spec, as in a spec file ("controller.case1.hip_kp").
+
+    Returns
+    -------
+    Any
+        The value (a nested dict for a table), or None where the resolved spec lacks it.
     """
-    keys = path.split(".")
-    queue: list[tuple[int, Any]] = [(0, manifest)]
-    found: list[tuple[int, Any]] = []
-    while queue:
-        rank, node = queue.pop(0)
-        if not isinstance(node, dict):
-            continue
-        value: Any = node
-        for k in keys:
-            value = value.get(k) if isinstance(value, dict) else None
-            if value is None:
-                break
-        if value is not None:
-            found.append((rank, value))
-        for k, child in node.items():
-            queue.append((rank if "resolved" in str(k) else rank + 1, child))
-    return min(found, key=lambda rv: rv[0])[1] if found else None
+    value: Any = manifest_layout.resolved_spec(manifest)
+    for key in path.split("."):
+        value = value.get(key) if isinstance(value, dict) else None
+        if value is None:
+            return None
+    return value

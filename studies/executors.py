@@ -51,7 +51,13 @@ class Outcome:
 
 
 def describe(err: BaseException) -> str:
-    """One line for an error: a dead worker said as such, else "Type: message"."""
+    """One line for an error: a dead worker said as such, else "Type: message".
+
+    Parameters
+    ----------
+    err : BaseException
+        What a task raised.
+    """
     if isinstance(err, BrokenProcessPool):
         return "the worker process died (killed, out of memory, or crashed in native code)"
     text = str(err).strip().splitlines()
@@ -82,7 +88,7 @@ class SerialExecutor:
         """Nothing to release."""
 
     def run(self, task: Callable[[Any, Any], Any], payload: Any, items: Iterable[Any]) -> Iterator[Outcome]:
-        """Yield the Outcome of task(payload, item) for each item, retrying a failure once."""
+        """Yield the Outcome of task(payload, item) for each of ``items``, retrying a failure once."""
         for item in items:
             for attempt in (1, 2):
                 try:
@@ -125,7 +131,7 @@ class LocalExecutor:
         """Nothing held between runs: each run's pool is shut down when it ends."""
 
     def run(self, task: Callable[[Any, Any], Any], payload: Any, items: Iterable[Any]) -> Iterator[Outcome]:
-        """Yield an Outcome per item as items finish on the worker processes."""
+        """Yield an Outcome of task(payload, item) per one of ``items`` as they finish on the workers."""
         pending = deque(items)
         while pending:
             suspects = yield from self._pass(task, payload, pending)
@@ -234,7 +240,7 @@ class DaskExecutor:
             self.client.close()
 
     def run(self, task: Callable[[Any, Any], Any], payload: Any, items: Iterable[Any]) -> Iterator[Outcome]:
-        """Yield an Outcome per item as the cluster finishes them."""
+        """Yield an Outcome of task(payload, item) per one of ``items`` as the cluster finishes them."""
         from distributed import as_completed
 
         token = os.urandom(4).hex()

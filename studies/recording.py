@@ -13,12 +13,25 @@ from pathlib import Path
 
 import pandas as pd
 
-from logbalance.studies.runner import MIN_BATCH_SIZE, Chunk, plan_chunks, scenario_inputs, simulator_for
+from logbalance.plants.validation import InputError
+from logbalance.results.mcap_log import read_mcap, write_mcap
+from logbalance.results.study_files import RESULTS, TRAJECTORIES
+from logbalance.studies.chunk import MIN_BATCH_SIZE, Chunk
+from logbalance.studies.runner import plan_chunks
+from logbalance.studies.simulation_study import scenario_inputs, simulator_for
 from logbalance.studies.spec import StudySpec
 
 
 def chosen_scenarios(results: pd.DataFrame, n: int) -> list[int]:
-    """Ids of the first n stabilized and the first n fallen scenarios, ascending."""
+    """Ids of the first n stabilized and the first n fallen scenarios, ascending.
+
+    Parameters
+    ----------
+    results : DataFrame
+        A simulation study's results.
+    n : int
+        How many of each outcome.
+    """
     ordered = results.sort_values("scenario")
     stabilized = ordered.loc[ordered["stabilized"].astype(bool), "scenario"].head(n)
     fallen = ordered.loc[ordered["fallen"].fillna(False).astype(bool), "scenario"].head(n)
@@ -28,14 +41,24 @@ def chosen_scenarios(results: pd.DataFrame, n: int) -> list[int]:
 def record_outcomes(spec: StudySpec, out: str | Path, n: int) -> Path | None:
     """Record the trajectories of chosen_scenarios(DIR/results.parquet, n) into DIR/trajectories.mcap.
 
-    Returns the log's path, or None when no scenario qualifies.
-    """
-    from logbalance.results.mcap_log import read_mcap, write_mcap
+    Parameters
+    ----------
+    spec : StudySpec
+        The simulation study that ran into ``out``.
+    out : path-like
+        Its study directory.
+    n : int
+        How many stabilized and how many fallen scenarios, >= 1.
 
+    Returns
+    -------
+    Path or None
+        The log's path, or None when no scenario qualifies.
+    """
     if n < 1:
-        raise ValueError(f"--record {n}: must be at least 1")
+        raise InputError(f"--record {n}: must be at least 1")
     out = Path(out)
-    wanted = set(chosen_scenarios(pd.read_parquet(out / "results.parquet"), n))
+    wanted = set(chosen_scenarios(pd.read_parquet(out / RESULTS), n))
     if not wanted:
         return None
     frames, bodies = {}, set()
@@ -53,11 +76,11 @@ def record_outcomes(spec: StudySpec, out: str | Path, n: int) -> Path | None:
             frames[scenario] = run.trajectories[k]
         bodies.add(inputs.parameters.body)
     if len(bodies) > 1:
-        raise ValueError(
+        raise InputError(
             "--record: the chosen scenarios ran with different bodies; one MCAP log holds one body"
         )
     (body,) = bodies
-    path = out / "trajectories.mcap"
+    path = out / TRAJECTORIES
     if path.is_file():  # keep what the spec recorded
         for frame in read_mcap(path):
             frames.setdefault(int(frame.attrs["scenario"]), frame)

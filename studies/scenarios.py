@@ -47,7 +47,17 @@ KICK_COLUMNS = ("t", "t_end", "F_x", "F_y")
 
 
 def scenario_rng(seed: int, index: int, stream: str) -> np.random.Generator:
-    """The generator of one stream of draws of scenario ``index``; a pure function of its arguments."""
+    """The generator of one stream of draws of scenario ``index``; a pure function of its arguments.
+
+    Parameters
+    ----------
+    seed : int
+        The study's seed.
+    index : int
+        The scenario's draw index (``draw_index``).
+    stream : str
+        The stream's name ("kicks", or a distribution's key path).
+    """
     return np.random.default_rng(np.random.SeedSequence([seed, index, zlib.crc32(stream.encode())]))
 
 
@@ -96,7 +106,15 @@ class Distribution:
             raise ValueError(f"high = {p['high']!r}: must be >= low = {p['low']!r}")
 
     def draw(self, seed: int, index: int) -> float:
-        """Scenario ``index``'s value."""
+        """Scenario ``index``'s value, drawn from the stream ``path`` of the study's ``seed``.
+
+        Parameters
+        ----------
+        seed : int
+            The study's seed.
+        index : int
+            The scenario's draw index.
+        """
         rng = scenario_rng(seed, index, self.path)
         p = dict(self.params)
         if self.dist == "normal":
@@ -135,6 +153,21 @@ def scenario_values(
 
     Draws come from scenario ``index``'s stream, or with ``common_random_numbers``
     from its replicate's (``draw_index``), the same at every grid point.
+
+    Parameters
+    ----------
+    index : int
+        The scenario's id.
+    seed : int
+        The study's seed.
+    runs : int
+        Replicates per grid point.
+    grids : sequence of Grid
+        The grid axes, the first slowest.
+    draws : sequence of Distribution
+        The drawn parameters.
+    common_random_numbers : bool
+        Whether replicates share their draws across grid points.
     """
     point = grid_point(index // runs, [len(g.values) for g in grids])
     values: dict[str, Any] = {g.path: g.values[k] for g, k in zip(grids, point, strict=True)}
@@ -190,6 +223,15 @@ def initial_state(ic: InitialCondition, body: BodyParams, singular_margin: float
     where the family cannot reach com_x, or where the foot angle puts the
     contact within ``singular_margin`` [m] of the ankle (l0 = r theta, where
     Eq. (1) is singular).
+
+    Parameters
+    ----------
+    ic : InitialCondition
+        The family, its COM_x(0) and the offsets.
+    body : BodyParams
+        The body.
+    singular_margin : float
+        Least distance [m] of the contact from the ankle.
     """
     if ic.family == "equilibrium":
         x = dynamics.equilibrium(body).state.copy()
@@ -212,7 +254,15 @@ def initial_state(ic: InitialCondition, body: BodyParams, singular_margin: float
 
 
 def initial_columns(x0: np.ndarray, body: BodyParams) -> dict[str, np.ndarray]:
-    """Results columns of (n, 6) initial states: initial_<state name> and initial_COM_x [m]."""
+    """Results columns of (n, 6) initial states: initial_<state name> and initial_COM_x [m].
+
+    Parameters
+    ----------
+    x0 : ndarray
+        (n, 6) initial states [rad, rad/s].
+    body : BodyParams
+        The body, for the COM.
+    """
     columns = {f"initial_{name}": x0[:, j] for j, name in enumerate(STATE_NAMES)}
     columns["initial_COM_x"] = dynamics.com(x0[:, :3], x0[:, 3:], body)[:, 0]
     return columns
@@ -287,12 +337,31 @@ def draw_index(index: int, runs: int, common_random_numbers: bool) -> int:
     draws (the same kicks), so grid points differ only in what is swept: the
     comparison between them is paired, and a study of one grid point draws
     exactly what a study without the grid drew for the same seed.
+
+    Parameters
+    ----------
+    index : int
+        The scenario's id.
+    runs : int
+        Replicates per grid point.
+    common_random_numbers : bool
+        Whether replicates share their draws across grid points.
     """
     return index % runs if common_random_numbers else index
 
 
 def kick_schedule(protocol: KickProtocol, seed: int, index: int) -> np.ndarray:
-    """Scenario ``index``'s (count, 4) kicks [t_start, t_end [s], F_x, F_y [N]], in time order."""
+    """Scenario ``index``'s (count, 4) kicks [t_start, t_end [s], F_x, F_y [N]], in time order.
+
+    Parameters
+    ----------
+    protocol : KickProtocol
+        The kicks to draw.
+    seed : int
+        The study's seed.
+    index : int
+        The scenario's draw index (``draw_index``).
+    """
     rng = scenario_rng(seed, index, "kicks")
     slots = np.sort(rng.choice(protocol.intervals, size=protocol.count, replace=False))
     if protocol.distribution == "normal":
@@ -311,6 +380,13 @@ def kick_columns(kicks: np.ndarray, max_kicks: int) -> dict[str, np.ndarray]:
     """Results columns kick<k>_t, _t_end [s], _F_x, _F_y [N] (k = 1..max_kicks) of (n, K, 4) kicks.
 
     NaN where a scenario has fewer kicks.
+
+    Parameters
+    ----------
+    kicks : ndarray
+        (n, K, 4) schedules.
+    max_kicks : int
+        Kicks per scenario in the table.
     """
     n = len(kicks)
     columns = {}

@@ -28,19 +28,40 @@ class BatchedSystem(LeafSystem):
         self._inputs: dict[str, tuple[InputPort, int]] = {}
 
     def declare_input(self, name: str, width: int) -> InputPort:
+        """Declare the input port ``name`` of ``width`` entries per instance (N width in all)."""
         port = self.DeclareVectorInputPort(name, width * self.batch_size)
         self._inputs[name] = (port, width)
         return port
 
     def read(self, context: Context, name: str) -> np.ndarray:
-        """The named input as an (N, width) array."""
+        """The named input as an (N, width) array.
+
+        Parameters
+        ----------
+        context : Context
+            The system's context.
+        name : str
+            A port declared by declare_input.
+        """
         port, width = self._inputs[name]
         return port.Eval(context).reshape(self.batch_size, width)
 
     def declare_direct_output(
         self, name: str, width: int, law: Callable[[Context], np.ndarray], depends_on: tuple[str, ...]
     ) -> None:
-        """An output computed by law(context) -> (N, width), cached on the named inputs only."""
+        """An output computed by law(context) -> (N, width), cached on the named inputs only.
+
+        Parameters
+        ----------
+        name : str
+            The output port's name.
+        width : int
+            Per-instance width.
+        law : callable
+            law(context) -> (N, width) array.
+        depends_on : tuple of str
+            The inputs the law reads (its only prerequisites).
+        """
 
         def calc(context: Context, output: BasicVector) -> None:
             output.SetFromVector(np.asarray(law(context), dtype=float).reshape(-1))
@@ -58,6 +79,15 @@ class BatchedSystem(LeafSystem):
 
         The law is a Drake cache entry on the named inputs, so it is evaluated
         once per change of them, not once per port.
+
+        Parameters
+        ----------
+        ports : tuple of (str, int)
+            Output names and per-instance widths, in the law's column order.
+        law : callable
+            law(context) -> (N, sum of widths) array.
+        depends_on : tuple of str
+            The inputs the law reads (its only prerequisites).
         """
         tickets = {self._inputs[n][0].ticket() for n in depends_on}
         total = sum(width for _, width in ports)
@@ -81,10 +111,6 @@ class BatchedSystem(LeafSystem):
             )
             start += width
 
-    def declare_state_output(self, name: str, width: int, state_index: int) -> None:
-        """An output that is the discrete state group itself (so it changes only at samples)."""
-        self.DeclareStateOutputPort(name, state_index)
-
 
 def apply_gain(gain: np.ndarray, columns: np.ndarray) -> np.ndarray:
     """(N, m) = columns (N, n) times gain (m, n) transposed, summed in a fixed order.
@@ -92,6 +118,13 @@ def apply_gain(gain: np.ndarray, columns: np.ndarray) -> np.ndarray:
     Not ``columns @ gain.T``: BLAS picks kernels by N, so a matrix product can
     differ in its last bit between a batch and a single instance, and scenario
     i must come out the same in any batch.
+
+    Parameters
+    ----------
+    gain : array (m, n)
+        The gain.
+    columns : array (N, n)
+        One row per instance.
     """
     gain = np.asarray(gain, dtype=float)
     out = np.zeros((columns.shape[0], gain.shape[0]))
@@ -102,5 +135,11 @@ def apply_gain(gain: np.ndarray, columns: np.ndarray) -> np.ndarray:
 
 
 def interleave(*columns: np.ndarray) -> np.ndarray:
-    """Stack (N,) or (N, k) arrays side by side into (N, sum k)."""
+    """Stack (N,) or (N, k) arrays side by side into (N, sum k).
+
+    Parameters
+    ----------
+    columns : arrays (N,) or (N, k)
+        The columns, in order.
+    """
     return np.column_stack(columns)

@@ -30,6 +30,13 @@ def body_features(x: np.ndarray, p: BodyParams) -> np.ndarray:
 
     beta_tilde = beta - beta0; eta_tilde = (beta - alpha) - eta0, with eta0 the
     hip angle at the equilibrium.
+
+    Parameters
+    ----------
+    x : array (N, 6)
+        Plant states [theta, alpha, beta, rates] [rad, rad/s].
+    p : BodyParams
+        The body.
     """
     eq = dynamics.equilibrium(p).state
     com = dynamics.com(x[:, :3], x[:, 3:], p)

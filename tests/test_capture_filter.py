@@ -61,8 +61,10 @@ def test_capture_bound_meets_both_edges_or_splits_a_conflict():
     np.testing.assert_allclose(out, ends[:, 1])
 
 
-def _filtered(case: float, x: np.ndarray, tau: np.ndarray, params: CaptureFilterParams) -> np.ndarray:
-    f = CaptureFilter(P, params, OMEGA0, batch_size=len(x))
+def _filtered(
+    case: float, x: np.ndarray, tau: np.ndarray, params: CaptureFilterParams, max_xcom: float = np.inf
+) -> np.ndarray:
+    f = CaptureFilter(P, params, OMEGA0, max_xcom, batch_size=len(x))
     ctx = f.CreateDefaultContext()
     for name, value in (
         ("tau1", tau[:, 0]),
@@ -83,7 +85,7 @@ def test_filter_passes_tau2_outside_case3(case):
 def test_filter_bounds_tau2_in_case3_instance_by_instance():
     """A batch gives the same torques as each instance alone, and the bound is the one capture_tau2 gives."""
     x, tau = _states(6, 8), np.column_stack([np.full(6, 300.0), np.linspace(-900.0, 900.0, 6)])
-    params = CaptureFilterParams(enabled=True, max_xcom=None)
+    params = CaptureFilterParams(enabled=True)
     batch = _filtered(3.0, x, tau, params)
     single = [_filtered(3.0, x[i : i + 1], tau[i : i + 1], params)[0] for i in range(6)]
     np.testing.assert_array_equal(batch, single)
@@ -92,24 +94,13 @@ def test_filter_bounds_tau2_in_case3_instance_by_instance():
     assert np.any(batch != tau[:, 1])
 
 
-def test_filter_leaves_a_torso_bent_beyond_its_limit_alone():
-    x, tau = _states(6, 9), np.column_stack([np.full(6, 300.0), np.linspace(-900.0, 900.0, 6)])
-    x[:3, 2] = P.beta0 + 0.6  # bent beyond the limit below
-    x[3:, 2] = P.beta0 + 0.1
-    free = _filtered(3.0, x, tau, CaptureFilterParams(enabled=True, max_xcom=None))
-    limited = _filtered(3.0, x, tau, CaptureFilterParams(enabled=True, max_xcom=None, max_beta_tilde=0.5))
-    np.testing.assert_array_equal(limited[:3], tau[:3, 1])
-    np.testing.assert_array_equal(limited[3:], free[3:])
-    assert np.any(free[:3] != tau[:3, 1])
-
-
 def test_filter_leaves_an_xcom_beyond_max_xcom_to_case3():
     """Inside max_xcom the bound of capture_tau2; beyond it (a falling COM, Case 2's) the command."""
     x, tau = _states(40, 10), np.column_stack([np.full(40, 300.0), np.linspace(-900.0, 900.0, 40)])
     xcom, d0, d1 = xcom_rate_affine(x, tau[:, 0], P, OMEGA0)
     beyond = np.abs(xcom) >= 0.02
     assert 5 < beyond.sum() < 35  # both kinds are in the sample
-    out = _filtered(3.0, x, tau, CaptureFilterParams(enabled=True, max_xcom=0.02))
+    out = _filtered(3.0, x, tau, CaptureFilterParams(enabled=True), max_xcom=0.02)
     np.testing.assert_array_equal(out[beyond], tau[beyond, 1])
     bound = capture_tau2(tau[:, 1], xcom, d0, d1, 0.015, 5.0)
     np.testing.assert_allclose(out[~beyond], bound[~beyond], rtol=1e-12)
@@ -123,14 +114,14 @@ def test_capture_filter_is_on_by_default_and_leaves_the_diagram_when_off():
     def names(params):
         return {s.get_name() for s in build_switched_controller(body=P, params=params).GetSystems()}
 
-    assert CaptureFilterParams().max_xcom == 0.02
+    assert ControllerParams().capture_max_xcom == ControllerParams().supervisor.com_enter_case2 == 0.02
     assert "case3_capture" in names(ControllerParams())
     assert "case3_capture" not in names(ControllerParams(capture=CaptureFilterParams(enabled=False)))
 
 
 @pytest.mark.parametrize(
     "field,value",
-    [("band", 0.0), ("rate", -1.0), ("band", "wide"), ("max_beta_tilde", 0.0), ("max_xcom", -0.02)],
+    [("band", 0.0), ("rate", -1.0), ("band", "wide"), ("band", float("nan"))],
 )
 def test_bad_capture_parameters_are_refused(field, value):
     with pytest.raises((TypeError, ValueError), match=f"CaptureFilterParams.{field}"):

@@ -127,42 +127,22 @@ def test_inner_loop_model_matches_the_diagrams_own_sampled_loop():
     np.testing.assert_allclose(diagram, ours, atol=1e-6)
 
 
-TORSO = Case2Params(model="torso", q_beta=1e4, q_beta_dot=1e4, contact_ratio=1.5)
+def test_case2_gain_is_the_closed_form_lqr_of_the_double_integrator():
+    """lqr_gains' Case 2 on COM_x'' = C1 tau2, Q = diag(q1, q2), R = r:
+    K = [sqrt(q1 / r), sqrt((q2 + 2 sqrt(q1 r) / C1) / r)]."""
+    c2 = Case2Params(q_com=1e4, q_com_dot=1e2, r_tau2=0.5)
+    g = lqr_gains(P, ControllerParams(case2=c2))
+    c1 = g.constants.C1
+    expected = [
+        math.sqrt(c2.q_com / c2.r_tau2),
+        math.sqrt((c2.q_com_dot + 2 * math.sqrt(c2.q_com * c2.r_tau2) / c1) / c2.r_tau2),
+    ]
+    assert g.case2.shape == (1, 2)
+    np.testing.assert_allclose(g.case2[0], expected, rtol=1e-9)
 
 
-def test_case2_torso_model_gain_is_drakes_lqr_on_the_augmented_model():
-    from logbalance.systems.torque_controller.design_models import case2_model, case3_model
-
-    g = lqr_gains(P, ControllerParams(case2=TORSO))
-    k = g.constants
-    a, b = case2_model(k, "torso", TORSO.contact_ratio)
-    a3, b3 = case3_model(k)
-    np.testing.assert_array_equal(b, b3[:, :1])  # Case 3's model with tau2 its only input
-    assert a[3, 2] == pytest.approx(k.g_over_L * (1 - TORSO.contact_ratio))
-    q = np.diag([TORSO.q_beta, TORSO.q_beta_dot, TORSO.q_com, TORSO.q_com_dot])
-    expected, _ = LinearQuadraticRegulator(a, b, q, np.array([[TORSO.r_tau2]]))
-    assert g.case2.shape == (1, 4)
-    np.testing.assert_allclose(g.case2, expected, rtol=1e-12)
-    np.testing.assert_allclose(g.case2_closed_loop, a - b @ expected, rtol=1e-12)
-    assert np.max(np.linalg.eigvals(g.case2_closed_loop).real) < 0
-    # With the contact beyond the COM the LQR brakes the torso (tau2 opposes beta_tilde_dot) ...
-    assert g.case2[0, 1] > 0
-    # ... and with the contact held it can only hold the COM by swinging the torso further.
-    held = lqr_gains(P, ControllerParams(case2=Case2Params(model="torso", q_beta=1e4, q_beta_dot=1e4)))
-    assert held.case2[0, 1] < 0
-
-
-def test_case2_torso_model_needs_a_controllable_design():
-    with pytest.raises(ValueError, match="not controllable"):
-        Case2Params(model="torso", q_beta=1.0, contact_ratio=1.0)
-    with pytest.raises(ValueError, match="needs it > 0"):
-        Case2Params(model="torso")
-    with pytest.raises(ValueError, match="Case2Params.model = 'magic'"):
-        Case2Params(model="magic")
-
-
-def test_case2_planner_applies_the_torso_gain_in_case2():
-    params = ControllerParams(case2=TORSO, contact_filter=ContactFilterParams(enabled=False))
+def test_case2_planner_applies_its_gain_and_maps_the_present_com():
+    params = ControllerParams(contact_filter=ContactFilterParams(enabled=False))
     g = lqr_gains(P, params)
     eq = equilibrium(P)
     x = eq.state + np.array([-0.1, 0.02, -0.05, 0.3, 0.2, -0.4])
@@ -172,9 +152,12 @@ def test_case2_planner_applies_the_torso_gain_in_case2():
     diagram.GetSubsystemByName("supervisor").GetMyMutableContextFromRoot(ctx).SetDiscreteState(0, [2.0])
     diagram.get_input_port(0).FixValue(ctx, x)
     com = dynamics.com(x[None, :3], x[None, 3:], P)[0]
-    s = np.array([x[2] - P.beta0, x[5], com[0], com[2]])
     tau2 = diagram.GetOutputPort("tau").Eval(ctx)[1]
-    assert tau2 == pytest.approx(eq.tau[1] - g.case2[0] @ s, rel=1e-12)
+    assert tau2 == pytest.approx(eq.tau[1] - g.case2[0] @ [com[0], com[2]], rel=1e-12)
+    theta_des = diagram.GetOutputPort("theta_des").Eval(ctx)[0]
+    wanted = com_to_foot_angle(np.array([com[0]]), P.r, params.case2.c2, params.theta_des_limit)[0]
+    alpha_bounds = ankle_range_bounds(x[1], params.joint_ranges, params.ankle_range_margin)
+    assert theta_des == pytest.approx(np.clip(wanted, *alpha_bounds), abs=1e-15)
 
 
 # -- the nonlinear maps and the supervisor -------------------------------------
@@ -219,6 +202,9 @@ def test_ankle_range_bound_keeps_the_implied_ankle_angle_inside_the_range(margin
     ).any()
 
 
+BAND = CaptureFilterParams().band  # the supervisor's hand-over band (ControllerParams.com_handover_case3)
+
+
 def test_supervisor_transition_table():
     s = SupervisorParams()
     big, mid, small = (
@@ -231,7 +217,7 @@ def test_supervisor_transition_table():
     com = np.array([big, small, mid, small, small, mid, big, small, mid, small, small])
     beta = np.array([straight, bent, half, straight, bent, straight, straight, straight, half, half, half])
     expected = [2, 3, 1, 1, 3, 2, 2, 1, 3, 1, 3]
-    np.testing.assert_array_equal(next_case(cases.astype(float), com, beta, s), expected)
+    np.testing.assert_array_equal(next_case(cases.astype(float), com, beta, s, BAND), expected)
 
 
 def test_supervisor_switches_on_the_extrapolated_com():
@@ -243,15 +229,15 @@ def test_supervisor_switches_on_the_extrapolated_com():
     com = np.array([0.01, 0.002, 0.002, 0.005])
     xcom = np.array([0.025, 0.01, 0.002, 0.03])
     beta = np.array([0.0, 0.0, 0.0, 0.12])
-    np.testing.assert_array_equal(next_case(cases, com, beta, s, xcom=xcom), [2, 2, 1, 2])
+    np.testing.assert_array_equal(next_case(cases, com, beta, s, BAND, xcom=xcom), [2, 2, 1, 2])
     com_x_table = SupervisorParams(com_signal="com_x")
-    np.testing.assert_array_equal(next_case(cases, com, beta, com_x_table, xcom=xcom), [1, 1, 1, 3])
+    np.testing.assert_array_equal(next_case(cases, com, beta, com_x_table, BAND, xcom=xcom), [1, 1, 1, 3])
     # Case 3 returns to Case 2 only with COM_x outside the band in which Case 2 hands over to
     # Case 3, else the two would alternate sample by sample.
     three = np.array([3.0, 3.0])
     bent = np.array([0.12, 0.12])
     np.testing.assert_array_equal(
-        next_case(three, np.array([0.002, 0.006]), bent, s, xcom=np.full(2, 0.03)), [3, 2]
+        next_case(three, np.array([0.002, 0.006]), bent, s, BAND, xcom=np.full(2, 0.03)), [3, 2]
     )
     # omega0 of the extrapolation: the inverted pendulum of the COM's height above the contact.
     assert math.sqrt(paper_constants(P).g_over_L) == pytest.approx(3.498, abs=1e-3)
@@ -262,7 +248,7 @@ def test_supervisor_hands_over_on_the_torso_rate_and_the_capture_band():
     inside the capture band, or with the torso bent beyond beta_handover_case3; Case 3 ends only with
     the XCoM inside com_exit_case3. None drops a test."""
     s = SupervisorParams()
-    assert (s.com_handover_case3, s.beta_handover_case3) == (0.015, 0.5)
+    assert (ControllerParams().com_handover_case3, s.beta_handover_case3) == (0.015, 0.5)
     assert (s.com_exit_case3, s.beta_rate_exit_case3) == (0.01, 0.2)
     cases = np.array([2.0, 2.0, 2.0, 2.0, 2.0, 3.0, 3.0, 3.0])
     com = np.full(8, 0.002)
@@ -270,48 +256,32 @@ def test_supervisor_hands_over_on_the_torso_rate_and_the_capture_band():
     beta = np.array([0.05, 0.05, 0.12, 0.12, 0.6, 0.05, 0.05, 0.05])
     beta_dot = np.array([0.5, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5])
     np.testing.assert_array_equal(
-        next_case(cases, com, beta, s, xcom=xcom, beta_tilde_dot=beta_dot), [3, 1, 2, 3, 3, 3, 1, 3]
+        next_case(cases, com, beta, s, BAND, xcom=xcom, beta_tilde_dot=beta_dot), [3, 1, 2, 3, 3, 3, 1, 3]
     )
-    plain = replace(
-        s, com_handover_case3=None, beta_handover_case3=None, com_exit_case3=None, beta_rate_exit_case3=None
-    )
+    plain = replace(s, beta_handover_case3=None, com_exit_case3=None, beta_rate_exit_case3=None)
     np.testing.assert_array_equal(
-        next_case(cases, com, beta, plain, xcom=xcom, beta_tilde_dot=beta_dot), [1, 1, 3, 3, 3, 1, 1, 1]
+        next_case(cases, com, beta, plain, None, xcom=xcom, beta_tilde_dot=beta_dot), [1, 1, 3, 3, 3, 1, 1, 1]
     )
-    no_wait = replace(s, com_handover_case3=None)  # no XCoM test: the bent torso changes nothing
+    # No XCoM test: the bent torso changes nothing.
     np.testing.assert_array_equal(
-        next_case(cases[2:5], com[2:5], beta[2:5], no_wait, xcom=xcom[2:5]), [3, 3, 3]
+        next_case(cases[2:5], com[2:5], beta[2:5], s, None, xcom=xcom[2:5]), [3, 3, 3]
     )
-    with pytest.raises(ValueError, match="com_handover_case3"):
-        SupervisorParams(com_handover_case3=0.001)
+    assert (
+        ControllerParams(supervisor=SupervisorParams(com_handover_in_band=False)).com_handover_case3 is None
+    )
+    with pytest.raises(ValueError, match="CaptureFilterParams.band = 0.001: must be at least"):
+        ControllerParams(capture=CaptureFilterParams(band=0.001))
+    ControllerParams(
+        capture=CaptureFilterParams(band=0.001), supervisor=replace(s, com_handover_in_band=False)
+    )
 
 
-def test_supervisor_dwell_times_hold_cases_2_and_3():
-    s = SupervisorParams(dwell_case2=0.1, dwell_case3=0.2, com_exit_case2=0.01, beta_exit_case3=0.05)
-    big, small = 0.03, 0.005
-    cases = np.array([2.0, 2.0, 3.0, 3.0, 1.0])
-    com = np.array([small, small, big, big, big])
-    beta = np.array([0.0, 0.0, 0.1, 0.1, 0.0])  # Case 3's torso between its exit and entry
-    dwell = np.array([0.05, 0.1, 0.1, 0.2, 0.0])
-    # Case 2 left only after 0.1 s in it; Case 3 for Case 2 only after 0.2 s; Case 1 at once;
-    # a straight torso ends Case 3 at once.
-    np.testing.assert_array_equal(next_case(cases, com, beta, s, dwell), [2, 1, 3, 2, 2])
-    np.testing.assert_array_equal(next_case(cases, com, beta, s), [1, 1, 2, 2, 2])  # no dwell given
-    assert next_case(np.array([3.0]), np.array([small]), np.array([0.0]), s, np.array([0.0]))[0] == 1
-
-
-def test_supervisor_counts_the_dwell_in_its_state():
-    from pydrake.systems.analysis import Simulator
-
-    from logbalance.systems.torque_controller.supervisor import CaseSupervisor
-
-    sup = CaseSupervisor(P, SupervisorParams(dwell_case3=0.005), 1e-3)
-    simulator = Simulator(sup)
-    ctx = simulator.get_mutable_context()
-    sup.get_input_port(0).FixValue(ctx, rigid_lean(0.03, P))  # far out: Case 2
-    simulator.AdvanceTo(0.0025)  # samples at 0 (1 -> 2, dwell reset), 1 ms and 2 ms
-    assert ctx.get_discrete_state(0).get_value()[0] == 2
-    assert ctx.get_discrete_state(1).get_value()[0] == pytest.approx(2e-3)
+def test_coupled_thresholds_are_derived_from_their_one_owner():
+    """The hand-over band is the capture filter's band; the capture filter's reach is Case 1's band."""
+    params = ControllerParams(
+        capture=CaptureFilterParams(band=0.012), supervisor=SupervisorParams(com_enter_case2=0.03)
+    )
+    assert (params.com_handover_case3, params.capture_max_xcom) == (0.012, 0.03)
 
 
 # -- the controller and the closed loop ----------------------------------------
@@ -416,7 +386,7 @@ COM_X_TABLE = ControllerParams(
         com_signal="com_x",
         com_exit_case2=0.01,
         beta_exit_case3=0.05,
-        com_handover_case3=None,
+        com_handover_in_band=False,
         beta_handover_case3=None,
         com_exit_case3=None,
         beta_rate_exit_case3=None,
@@ -431,7 +401,7 @@ SLIDING = ControllerParams(
     contact_filter=ContactFilterParams(enabled=False),
     capture=CaptureFilterParams(enabled=False),
     supervisor=SupervisorParams(
-        com_handover_case3=None, beta_handover_case3=None, com_exit_case3=None, beta_rate_exit_case3=None
+        com_handover_in_band=False, beta_handover_case3=None, com_exit_case3=None, beta_rate_exit_case3=None
     ),
 )
 
@@ -651,7 +621,10 @@ def test_foot_roll_family_and_unknown_family():
         (lambda: ControllerParams(control_period=0.0), "ControllerParams.control_period = 0.0: must be > 0"),
         (lambda: ControllerParams(design_model="magic"), "ControllerParams.design_model = 'magic'"),
         (lambda: AnklePIDParams(kp=-1.0), "AnklePIDParams.kp = -1.0: must be > 0"),
-        (lambda: SupervisorParams(dwell_case2=-0.1), "SupervisorParams.dwell_case2 = -0.1: must be >= 0"),
+        (
+            lambda: SupervisorParams(com_exit_case3=-0.1),
+            "SupervisorParams.com_exit_case3 = -0.1: must be > 0",
+        ),
         (
             lambda: SupervisorParams(com_enter_case2=0.01, com_exit_case2=0.02),
             "SupervisorParams.com_exit_case2 = 0.02: must be below",

@@ -19,8 +19,8 @@ import pytest
 from test_layers import MODULES
 
 SKIPPED_PARAMETERS = {"self", "cls", "args", "kwargs"}
-#: Drake's LeafSystem overrides keep Drake's own documented signatures.
-DRAKE_OVERRIDES = re.compile(r"^(Do[A-Z]\w*|_?Calc\w*)$")
+#: Drake's LeafSystem overrides and scalar conversions keep Drake's own documented signatures.
+DRAKE_OVERRIDES = re.compile(r"^(Do[A-Z]\w*|_?Calc\w*|ToScalarType\w*|ToAutoDiffXd\w*|ToSymbolic\w*)$")
 
 
 def _named(doc: str, name: str) -> bool:

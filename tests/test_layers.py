@@ -105,6 +105,27 @@ def test_no_import_runs_up_a_layer_or_across_between_studies_and_reports():
     assert not wrong, "imports against the layering:\n" + "\n".join(sorted(wrong))
 
 
+#: What the reports may not import although it lies below them: they read the study directory and
+#: never run or recompute the physics (the simulators, the closed loops, the analyses).
+REPORTS_NEVER_IMPORT = (
+    "logbalance.analysis",
+    "logbalance.systems.loop.simulation",
+    "logbalance.systems.loop.closed_loop",
+    "logbalance.systems.loop.muscle_closed_loop",
+)
+
+
+def test_reports_read_the_study_directory_and_never_run_the_physics():
+    wrong = [
+        f"{module} -> {target}"
+        for module, targets in GRAPH.items()
+        if _layer(module) == "reports"
+        for target in targets
+        if target.startswith(REPORTS_NEVER_IMPORT)
+    ]
+    assert not wrong, "reports importing simulation or analysis:\n" + "\n".join(sorted(wrong))
+
+
 def _cycle() -> list[str] | None:
     """One import circle among the project's modules, or None (depth-first search)."""
     state: dict[str, int] = {}

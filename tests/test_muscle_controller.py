@@ -173,9 +173,21 @@ def test_default_simulator_is_the_torque_loop_unchanged():
 
 
 def test_muscle_figure_writes_png_and_svg(tmp_path):
-    from logbalance.reports.muscle_figure import muscle_figure
+    """The comparison writes both trajectories from one start; the figure is drawn from the files alone."""
+    import pandas as pd
 
-    png, svg = muscle_figure(0.01, tmp_path, horizon=0.2)
+    from logbalance.reports.muscle_figure import main as draw
+    from logbalance.studies.muscle_comparison import main as compare
+
+    compare(["--com-x", "0.01", "--horizon", "0.2", "--out", str(tmp_path)])
+    muscle = pd.read_parquet(tmp_path / "muscle.parquet")
+    torque = pd.read_parquet(tmp_path / "torque.parquet")
+    assert muscle["COM_x"].iloc[0] == pytest.approx(0.01, abs=1e-9)
+    assert torque["COM_x"].iloc[0] == pytest.approx(muscle["COM_x"].iloc[0], abs=1e-12)
+    assert {"F1", "a4"} <= set(muscle.columns) and "F1" not in torque.columns
+    assert muscle["t"].iloc[-1] == pytest.approx(0.2, abs=0.011)
+    draw([str(tmp_path / "muscle.parquet"), str(tmp_path / "torque.parquet")])
+    png, svg = tmp_path / "muscle_figure.png", tmp_path / "muscle_figure.svg"
     assert png.stat().st_size > 10_000 and svg.read_text().lstrip().startswith("<?xml")
 
 

@@ -29,6 +29,8 @@ BODY = BodyParams()
 MUSCLE = MuscleParams()
 EQ = dyn.equilibrium(BODY)
 RNG_SEED = 20261214
+#: Eq. (1)'s map of [tau1, tau2] onto (theta, alpha, beta), as the paper writes it (B tau).
+B = np.array([[-1.0, 0.0], [1.0, -1.0], [0.0, 1.0]])
 
 
 def random_q(n: int, seed: int = RNG_SEED) -> np.ndarray:
@@ -128,7 +130,7 @@ def test_moment_arms_are_the_virtual_work_of_the_muscle_lengths():
         ) / (2 * step)
     for i in range(4):
         tau = mg.joint_torques(np.broadcast_to(np.eye(4)[i], h.shape), h)  # the paper's lines, F_i = 1 N
-        np.testing.assert_allclose(-grad[:, i, :], tau @ dyn.B.T, atol=1e-8, err_msg=f"muscle {i + 1}")
+        np.testing.assert_allclose(-grad[:, i, :], tau @ B.T, atol=1e-8, err_msg=f"muscle {i + 1}")
 
 
 def test_joint_torques_follow_the_paper_lines():
@@ -178,7 +180,7 @@ def test_muscles_hold_the_plant_at_equilibrium_and_linearize():
     # Ankle activations move only the ankle torque: columns of B M^-1 times F_max h.
     m_inv = np.linalg.inv(dyn.mass_matrix(EQ.q, BODY))
     d_tau = 800.0 * np.array([[-0.12, 0.12, 0, 0], [0, 0, 0.100, -math.sqrt(3) / 10]])  # -F^max h3, F^max h4
-    expected = m_inv @ dyn.B @ d_tau
+    expected = m_inv @ B @ d_tau
     np.testing.assert_allclose(lin.B()[3:], expected, rtol=1e-9, atol=1e-9)
 
 

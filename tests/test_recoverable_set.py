@@ -15,6 +15,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
+from logbalance.analysis.edge_search import EdgeSearch
 from logbalance.analysis.recoverable_set import (
     collocation_defect,
     find_edge,
@@ -141,6 +142,39 @@ def test_joint_range_violation_names_the_limit_for_each_posture_of_a_batch():
     np.testing.assert_array_equal(reasons != "", [False, True, True, True, True, True])
 
 
+# ------------------------------------------------------------------ the edge search's parameters
+
+
+def test_edge_search_owns_the_defaults_of_one_recovery():
+    search = EdgeSearch()
+    defaults = {k: v.default for k, v in inspect.signature(find_recovery).parameters.items()}
+    assert defaults["horizon"] == search.recovery_time == 3.0
+    assert defaults["knots"] == search.knots == 121
+    assert defaults["solver"] == search.solver == "snopt"
+    assert defaults["iterations"] == search.iterations == 300
+    assert defaults["limits"] is search.limits is HUMAN
+    assert (search.side, search.tol, search.inner, search.outer) == ("positive", 1e-3, 0.01, 0.30)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "field"),
+    [
+        ({"side": "up"}, ValueError, "side"),
+        ({"solver": "gurobi"}, ValueError, "solver"),
+        ({"limits": "human"}, TypeError, "limits"),
+        ({"recovery_time": 0.0}, ValueError, "recovery_time"),
+        ({"tol": math.nan}, ValueError, "tol"),
+        ({"knots": 2}, ValueError, "knots"),
+        ({"knots": 40.5}, TypeError, "knots"),
+        ({"iterations": 0}, ValueError, "iterations"),
+        ({"inner": 0.3, "outer": 0.2}, ValueError, "inner"),
+    ],
+)
+def test_edge_search_rejects_bad_values_by_name(kwargs, error, field):
+    with pytest.raises(error, match=rf"EdgeSearch\.{field}\b"):
+        EdgeSearch(**kwargs)
+
+
 # ------------------------------------------------------------------ initial states
 
 
@@ -222,10 +256,8 @@ def test_limits_that_cannot_hold_the_equilibrium_recover_nothing():
 def test_edge_search_brackets_the_edge_and_records_every_solve():
     # A coarse bracket around the backward edge (-5.8 cm at the human limits): 0.02 is
     # recovered, 0.08 is not, so one bisection step leaves a bracket of 3 cm.
-    edge = find_edge(
-        side="negative", body=BODY, limits=HUMAN, ranges=RANGES, knots=41, tol=0.035,
-        inner=0.02, outer=0.08, guesses=("neighbour", "linear_equilibrium_torque"),
-    )  # fmt: skip
+    search = EdgeSearch(side="negative", limits=HUMAN, knots=41, tol=0.035, inner=0.02, outer=0.08)
+    edge = find_edge(search, body=BODY, ranges=RANGES, guesses=("neighbour", "linear_equilibrium_torque"))
     assert edge.recovered == pytest.approx(-0.05) and edge.not_found == pytest.approx(-0.08)
     assert edge.best is not None and edge.best.found and edge.best.com_x0 == edge.recovered
     rows = pd.DataFrame(edge.rows())
@@ -237,7 +269,17 @@ def test_edge_search_brackets_the_edge_and_records_every_solve():
     ]
 
 
-@pytest.mark.parametrize("module", ["logbalance.analysis.recoverable_set", "logbalance.plants.human_limits"])
+@pytest.mark.parametrize(
+    "module",
+    [
+        "logbalance.analysis.recoverable_set",
+        "logbalance.analysis.recovery",
+        "logbalance.analysis.collocation",
+        "logbalance.analysis.trajectory_checks",
+        "logbalance.analysis.recovery_guesses",
+        "logbalance.plants.human_limits",
+    ],
+)
 def test_every_public_argument_is_documented(module):
     mod = importlib.import_module(module)
     for name, fn in inspect.getmembers(mod, inspect.isfunction):

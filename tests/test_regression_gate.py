@@ -82,3 +82,27 @@ def test_gate_update_and_missing_files(tmp_path, capsys):
     assert main([str(tmp_path / "nothing"), str(tmp_path / "new" / "b.json")]) == 2
     err = capsys.readouterr().err
     assert "no baseline" in err and "no results" in err
+
+
+@pytest.mark.parametrize("rate", ["0.9", None, 1.5, True])
+def test_gate_refuses_a_baseline_whose_rate_is_not_a_share_in_one_line(tmp_path, capsys, rate):
+    d = _study(tmp_path, valid=10, invalid=0, runs=100)
+    path = tmp_path / "b.json"
+    path.write_text(json.dumps({"rate": rate, "criterion": "valid"}))
+    assert main([str(d), str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "must be a number in [0, 1]" in err
+
+
+def test_gate_refuses_a_corrupt_results_table_and_its_errors_are_input_errors(tmp_path, capsys):
+    from logbalance.plants.validation import InputError
+    from logbalance.reports.regression_gate import GateInputError, success
+
+    d = tmp_path / "study"
+    d.mkdir()
+    (d / "results.parquet").write_bytes(b"not parquet")
+    assert main([str(d), str(_baseline(tmp_path, 0.5))]) == 2
+    assert "not a results table" in capsys.readouterr().err
+    with pytest.raises(InputError, match="no results"):
+        success(tmp_path / "nowhere")
+    assert issubclass(GateInputError, InputError)

@@ -1,9 +1,9 @@
 """Report statistics, figures and the study report, from synthetic tables and a small real study.
 
 The real study runs the closed loop (BatchSimulator) on a few scenarios with
-a 1 s horizon: an initial-COM_x sweep, kicked runs and the flat-ground
-baseline, so the report is made from the simulator's own columns; a harness
-error row is added by hand, as the runner would write it.
+a 1 s horizon: an initial-COM_x sweep and kicked runs, so the report is made
+from the simulator's own columns; a harness error row is added by hand, as
+the runner would write it.
 """
 
 from __future__ import annotations
@@ -140,24 +140,6 @@ def _raw(**columns):
     return pd.DataFrame(base)
 
 
-def test_criterion_sensitivity_reapplies_the_bands_and_convergence():
-    df = _raw(
-        window_max_com_x=[0.003, 0.008, 0.015, 0.04, 0.0, 0.004],
-        late_max_com_x=[0.002, 0.006, 0.009, 0.02, 0.0, 0.004],
-        early_max_com_x=[0.003, 0.004, 0.015, 0.04, 0.0, 0.003],  # run 1 and 5 do not converge
-        fallen=[False, False, False, False, True, False],  # run 4 fell: its window columns are zeros
-        final_case=[1, 1, 1, 1, 2, 1],
-    )
-    t = st.criterion_sensitivity(df, com_bands=(0.005, 0.01, 0.05)).set_index("criterion")
-    assert t.loc["as run (stabilized column)", "stabilized"] == 6
-    assert t.loc["|COM_x| <= 0.5 cm, any", "stabilized"] == 2  # runs 0, 5
-    assert t.loc["|COM_x| <= 0.5 cm, converging", "stabilized"] == 1  # run 0
-    assert t.loc["|COM_x| <= 1 cm, converging", "stabilized"] == 1
-    assert t.loc["|COM_x| <= 5 cm, converging", "stabilized"] == 3  # runs 0, 2, 3
-    assert t.loc["|COM_x| <= 5 cm, any", "stabilized"] == 5
-    assert (t["n"] == 6).all()
-
-
 def test_assumption_checks_count_each_violation():
     df = _raw(
         peak_friction_demand=[0.2, 0.7, 0.61, 0.5],
@@ -243,7 +225,6 @@ def study_dir(tmp_path_factory):
         stack_kicks,
     )
     from logbalance.systems.loop.simulation import BatchSimulator, StabilizationCriterion
-    from logbalance.systems.torque_controller.flat_ground_baseline import build_flat_ground_controller
 
     directory = tmp_path_factory.mktemp("study")
     horizon, criterion = 1.0, StabilizationCriterion(window=0.5)
@@ -258,7 +239,6 @@ def study_dir(tmp_path_factory):
         pd.DataFrame(
             {
                 "initial.com_x": coms,
-                "controller.kind": "switched",
                 **kick_columns(none, 3),
                 **initial_columns(x0, BODY),
                 "reentry_case1_after_last_kick": np.nan,
@@ -275,7 +255,6 @@ def study_dir(tmp_path_factory):
         pd.DataFrame(
             {
                 "initial.com_x": 0.0,
-                "controller.kind": "switched",
                 **kick_columns(kicks, 3),
                 **initial_columns(x0, BODY),
                 "reentry_case1_after_last_kick": _reentry(kicked.metrics, kicks),
@@ -284,25 +263,6 @@ def study_dir(tmp_path_factory):
     )
     trajectories.append(kicked.trajectories[0])
 
-    base = BatchSimulator(
-        body=BODY,
-        batch_size=1,
-        horizon=horizon,
-        stabilization=criterion,
-        controller_diagram=build_flat_ground_controller(body=BODY, batch_size=1),
-    )
-    x0 = np.array([initial_state(InitialCondition(family="rigid_lean", com_x=0.005), BODY)])
-    frames.append(
-        pd.DataFrame(
-            {
-                "initial.com_x": [0.005],
-                "controller.kind": "flat_ground",
-                **kick_columns(none[:1], 3),
-                **initial_columns(x0, BODY),
-                "reentry_case1_after_last_kick": np.nan,
-            }
-        ).join(base.run(x0).metrics)
-    )
     results = pd.concat(frames, ignore_index=True)
     error = results.iloc[[0]].copy()
     error.loc[:, "fall_reason"] = "error"
@@ -335,7 +295,6 @@ def test_report_has_the_headline_table_and_embeds_its_figures(study_dir, tmp_pat
     page = files.html.read_text()
     assert "## Paper vs this run" in md
     for row in (
-        "flat-ground posture controller",
         "stabilizable initial COM_x",
         "867 of 1000 (86.7 %)",
         "< 1 s every time",
@@ -398,7 +357,7 @@ def test_load_study_reads_a_study_without_manifest(tmp_path):
     files = write_report(tmp_path)
     md = files.markdown.read_text()
     assert "no manifest.json" in md
-    assert md.count("| not in this study |") == 8  # every row of the paper
+    assert md.count("| not in this study |") == 7  # every row of the paper
 
 
 def test_report_compares_the_stabilizable_range_with_the_papers(tmp_path):
@@ -411,7 +370,7 @@ def test_report_compares_the_stabilizable_range_with_the_papers(tmp_path):
     assert "| paper's criterion [-6, 8] cm; no validity verdict |" in row
     assert "lower edge between -7 and -6 cm" in row and "upper edge between 8 and 9 cm" in row
     assert "lower edge reaches the paper's -5 cm" in row and "upper edge short of the paper's 9.6 cm" in row
-    assert "not in this study: the results table has no column `fallen`" in md
+    assert "not in this study: the results table has no column `peak_friction_demand`" in md
 
 
 @pytest.mark.parametrize("trials", [1, 3, 7, 28, 1000])
@@ -804,3 +763,37 @@ def test_recoverable_ranges_are_one_per_limit_set_and_mu():
     assert all(r.mu == 0.6 and r.mu_assumed for r in rec.recoverable_ranges(fixed))
     assert rec.fixed_mu({"resolved": {"body": {"mu": 0.5}}}) == 0.5  # where old studies kept it
     assert rec.fixed_mu({"resolved": {"validity": {"mu": 0.7}}}) == 0.7 and rec.fixed_mu({}) is None
+
+
+def test_report_reads_the_stabilized_column_as_written_and_names_the_criterion_run(tmp_path):
+    # Every run's raw window columns are far outside any band; the simulator's column says 3 of 4 stabilized.
+    table = _kicked(4, stabilized=[True, True, True, False], window_max_com_x=[0.5] * 4)
+    manifest = {
+        "resolved": {
+            "stabilization": {"window": 1.0, "com_band": None, "beta_band": 0.2, "settled": 0.001},
+            "controller": {"supervisor": {"com_enter_case2": 0.02}},
+        }
+    }
+    md = write_report(_write(tmp_path / "s", table, manifest)).markdown.read_text()
+    assert "Paper's criterion 3 of 4 (75.0 %" in md
+    section = md[md.index("## The stabilization criterion") : md.index("## Where the model")]
+    assert "| stabilization.com_band | 0.02 m (None: the supervisor's com_enter_case2) |" in section
+    assert "| stabilization.beta_band | 0.2 rad |" in section and "| stabilization.window | 1 s |" in section
+    assert "re-applied" not in md and "Sensitivity" not in md
+    bare = write_report(_write(tmp_path / "t", table)).markdown.read_text()
+    assert "not in this study: the manifest has no resolved `stabilization` table" in bare
+
+
+def test_muscle_row_is_answered_by_a_muscle_studys_sweeps_from_the_manifest(tmp_path):
+    values = [round(v, 3) for v in np.arange(-0.03, 0.0301, 0.01)]
+    table = _sweep(values, {v for v in values if -0.02 <= v <= 0.02})
+    muscle = {
+        "resolved": {"muscles": {"enabled": True}, "controller": {"supervisor": {"com_enter_case2": 0.02}}}
+    }
+    md = write_report(_write(tmp_path / "m", table, muscle)).markdown.read_text()
+    row = _row(md, "| muscle controller, no disturbance |")
+    assert "paper's criterion [-2, 2] cm" in row and "reaches Case 1's -2 cm" in row
+    assert "| stabilizable initial COM_x, no disturbance | [-5, 9.6] cm | not in this study |" in md
+    torque = write_report(_write(tmp_path / "t", table)).markdown.read_text()
+    assert _row(torque, "| muscle controller, no disturbance |").endswith("| not in this study |  |  |")
+    assert "paper's criterion [-2, 2] cm" in _row(torque, "| stabilizable initial COM_x, no disturbance |")

@@ -66,47 +66,47 @@ def test_barrier_rows_are_the_barrier_condition_of_the_equations_of_motion():
         np.testing.assert_allclose(lhs, -(h_ddot + 2 * lam * h_dot + lam**2 * h), rtol=1e-9, atol=1e-6)
 
 
-def _drake_nearest(command, g, b, lower, upper, scale) -> float:
+def _drake_nearest(command, g, b, lower, upper) -> float:
     """The program's optimal cost from Drake's own QP solver."""
     prog = MathematicalProgram()
     t = prog.NewContinuousVariables(2, "tau")
-    w = np.diag(2.0 / scale**2)
+    w = 2.0 * np.eye(2)
     prog.AddQuadraticCost(w, -w @ command, t)
     prog.AddLinearConstraint(g, np.full(len(b), -np.inf), b, t)
     prog.AddBoundingBoxConstraint(lower, upper, t)
     result = Solve(prog)
     assert result.is_success()
-    return float(np.sum(((result.GetSolution(t) - command) / scale) ** 2))
+    return float(np.sum((result.GetSolution(t) - command) ** 2))
 
 
 def test_nearest_feasible_solves_the_quadratic_program():
     """Against Drake's QP solver on random feasible programs: feasible, and no farther from the command."""
     rng = np.random.default_rng(3)
     n, m = 40, 4
-    lower, upper, scale = np.array([5.0, -300.0]), np.array([260.0, 300.0]), np.array([1.0, 2.0])
+    lower, upper = np.array([5.0, -300.0]), np.array([260.0, 300.0])
     command = rng.uniform([5.0, -300.0], [260.0, 300.0], (n, 2))
     g = rng.normal(0.0, 1.0, (n, m, 2))
     anchor = rng.uniform([20.0, -200.0], [240.0, 200.0], (n, 2))  # a point every row admits
     b = np.einsum("nmk,nk->nm", g, anchor) + rng.uniform(0.0, 50.0, (n, m))
-    out = nearest_feasible(command, [(g, b)], lower, upper, scale)
+    out = nearest_feasible(command, [(g, b)], lower, upper)
     assert np.all(np.einsum("nmk,nk->nm", g, out) <= b + 1e-6)
     assert np.all(out >= lower - 1e-9) and np.all(out <= upper + 1e-9)
-    cost = np.sum(((out - command) / scale) ** 2, axis=1)
+    cost = np.sum((out - command) ** 2, axis=1)
     active = 0
     for i in range(n):
-        assert cost[i] <= _drake_nearest(command[i], g[i], b[i], lower, upper, scale) * (1 + 1e-6) + 1e-6
+        assert cost[i] <= _drake_nearest(command[i], g[i], b[i], lower, upper) * (1 + 1e-6) + 1e-6
         active += cost[i] > 0
     assert active > n // 2  # the programs do bind: the check is not on commands already feasible
 
 
 def test_a_feasible_command_passes_unchanged_and_conflicts_keep_the_bounds():
-    lower, upper, scale = np.array([5.0, -np.inf]), np.array([np.inf, np.inf]), np.ones(2)
+    lower, upper = np.array([5.0, -np.inf]), np.array([np.inf, np.inf])
     command = np.array([[60.0, 70.0]])
     g = np.array([[[1.0, 0.0], [0.0, 1.0]]])
     b = np.array([[100.0, 100.0]])
-    np.testing.assert_array_equal(nearest_feasible(command, [(g, b)], lower, upper, scale), command)
+    np.testing.assert_array_equal(nearest_feasible(command, [(g, b)], lower, upper), command)
     # tau1 <= 0 conflicts with the contact floor tau1 >= 5: the floor holds, the row is violated least.
-    out = nearest_feasible(command, [(np.array([[[1.0, 0.0]]]), np.array([[0.0]]))], lower, upper, scale)
+    out = nearest_feasible(command, [(np.array([[[1.0, 0.0]]]), np.array([[0.0]]))], lower, upper)
     np.testing.assert_allclose(out, [[5.0, 70.0]], atol=1e-9)
 
 
@@ -143,7 +143,7 @@ def test_filter_solves_its_program_once_for_both_outputs(monkeypatch):
     np.testing.assert_array_equal(both[0], both[2])
     lower, upper = np.array([5.0, -np.inf]), np.full(2, np.inf)
     command = np.clip(tau, lower, upper)  # the filter's bounds are hard
-    expected = real(command, [barrier_rows(x, P, RANGES, 40.0, 0.0)], lower, upper, np.ones(2))
+    expected = real(command, [barrier_rows(x, P, RANGES, 40.0, 0.0)], lower, upper)
     np.testing.assert_array_equal(np.column_stack(both[:2]), expected)
     f.GetInputPort("tau2").FixValue(ctx, tau[:, 1] + 1.0)
     f.GetOutputPort("tau1").Eval(ctx)
@@ -185,7 +185,6 @@ def test_filter_keeps_the_ankle_in_range_where_the_controller_alone_leaves_it():
     [
         (lambda: RangeFilterParams(rate=0.0), "RangeFilterParams.rate = 0.0: must be > 0"),
         (lambda: RangeFilterParams(margin=-0.1), "RangeFilterParams.margin = -0.1: must be >= 0"),
-        (lambda: RangeFilterParams(tau2_scale=-1.0), "RangeFilterParams.tau2_scale = -1.0: must be > 0"),
         (
             lambda: replace(ControllerParams(), range_filter="on"),
             "ControllerParams.range_filter must be a RangeFilterParams",
@@ -253,7 +252,7 @@ def test_the_contact_comes_before_the_joint_ranges_and_both_before_the_command()
     first = (np.array([[[1.0, 0.0]]]), np.array([[10.0]]))
     second = (np.array([[[-1.0, 0.0], [0.0, 1.0]]]), np.array([[-20.0, 30.0]]))
     lower, upper = np.array([0.0, -100.0]), np.array([100.0, 100.0])
-    out = nearest_feasible(command, [first, second], lower, upper, np.ones(2))
+    out = nearest_feasible(command, [first, second], lower, upper)
     np.testing.assert_allclose(out, [[10.0, 30.0]], atol=1e-9)
-    swapped = nearest_feasible(command, [second, first], lower, upper, np.ones(2))
+    swapped = nearest_feasible(command, [second, first], lower, upper)
     np.testing.assert_allclose(swapped, [[20.0, 30.0]], atol=1e-9)

@@ -22,17 +22,14 @@ import pandas as pd
 import pytest
 
 from logbalance.cli import main
+from logbalance.results.chunks import chunk_records
+from logbalance.results.directory import StudyDirectoryError
+from logbalance.results.schema import comparable
 from logbalance.studies.executors import DaskExecutor, LocalExecutor, SerialExecutor
-from logbalance.studies.runner import (
-    StudyDirectoryError,
-    chunk_records,
-    comparable,
-    plan_chunks,
-    reentry_case1_after_last_kick,
-    run_chunk,
-    run_study,
-)
+from logbalance.studies.runner import plan_chunks, run_study
 from logbalance.studies.scenarios import KickProtocol, kick_schedule, scenario_rng
+from logbalance.studies.simulation_metrics import reentry_case1_after_last_kick
+from logbalance.studies.simulation_study import run_chunk
 from logbalance.studies.spec import SpecError, load_spec, parse_spec
 
 STUDIES = Path(__file__).resolve().parents[1] / "studies"
@@ -44,6 +41,9 @@ seed = 11
 runs = 32
 horizon = 0.1
 chunk_size = 64
+
+[stabilization]  # inside the short horizon
+window = 0.05
 
 [body]
 r = [0.1, 0.12]
@@ -72,6 +72,9 @@ runs = 24
 horizon = 0.2
 chunk_size = 2
 
+[stabilization]  # inside the short horizon
+window = 0.05
+
 [initial]
 family = "rigid_lean"
 com_x = {dist = "normal", mean = 0.0, std = 0.01}
@@ -88,6 +91,9 @@ seed = 1
 runs = 4
 horizon = 0.05
 chunk_size = 2
+
+[stabilization]  # inside the short horizon
+window = 0.05
 
 [kicks]
 count = 1
@@ -340,6 +346,42 @@ def test_manifest_records_spec_versions_timings_and_counts(tmp_path):
     assert all(c["wall_time"] > 0 and c["status"] == "ok" for c in manifest["chunks"])
     assert manifest["counts"]["scenarios"] == 4 and manifest["counts"]["errors"] == 0
     assert manifest["status"] == "complete" and len(manifest["sessions"]) == 1
+
+
+#: The manifest's top-level keys in the order written (results.manifest's fixed layout).
+MANIFEST_KEYS = [
+    "format_version", "name", "spec", "resolved", "identity", "seed", "chunk_size", "sessions",
+    "status", "versions", "git", "host", "counts", "chunks", "wall_time",
+]  # fmt: skip
+
+
+def test_manifest_has_its_fixed_layout_and_lookup_reads_the_resolved_spec(tmp_path):
+    from logbalance.results.study_files import load_study, lookup
+
+    with SerialExecutor() as executor:
+        run_study(load_spec(write(tmp_path, TINY)), tmp_path / "out", executor=executor, progress=False)
+    manifest = load_study(tmp_path / "out").manifest
+    assert list(manifest) == MANIFEST_KEYS
+    assert lookup(manifest, "body.m1") == 35.0 and lookup(manifest, "kicks.window") == 0.05
+    assert lookup(manifest, "runs") == 4 and lookup(manifest, "body.no_such_field") is None
+    # Only the resolved spec is read: the spec as given, or any other section, is not searched.
+    assert lookup({"spec": {"given": {"body": {"r": 0.2}}}, "counts": {"body": {"r": 1}}}, "body.r") is None
+
+
+def test_an_out_that_is_a_file_or_inside_one_is_refused_and_nothing_written(tmp_path):
+    from logbalance.plants.validation import InputError
+
+    spec = load_spec(write(tmp_path, TINY))
+    afile = tmp_path / "results.txt"
+    afile.write_text("not a study")
+    for out, words in ((afile, "is a file"), (afile / "sub", f"is inside the file {afile}")):
+        with pytest.raises(StudyDirectoryError, match=words) as err:
+            run_study(spec, out, executor=SerialExecutor(), progress=False)
+        assert isinstance(err.value, InputError) and "\n" not in str(err.value)
+    assert afile.read_text() == "not a study" and sorted(p.name for p in tmp_path.iterdir()) == [
+        "results.txt",
+        "x.toml",
+    ]
 
 
 def test_a_different_spec_on_the_same_directory_is_refused_unless_forced(tmp_path):

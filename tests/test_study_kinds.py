@@ -42,6 +42,9 @@ horizon = 0.05
 chunk_size = 6
 common_random_numbers = {crn}
 
+[stabilization]  # inside the short horizon
+window = 0.05
+
 [controller]
 torque_limits = ["none", "human"]
 
@@ -143,6 +146,80 @@ def test_shipped_recoverable_study_is_the_issue_s_grid():
     assert limits == {HUMAN.scaled(0.5), HUMAN, HUMAN.scaled(2.0)}
 
 
+# ------------------------------------------------------------------ the kinds' interface
+
+
+def test_the_registry_holds_each_kind_under_its_name_with_the_tables_only_it_reads():
+    from logbalance.studies import spec as spec_module
+    from logbalance.studies.kinds import KIND_NAMES, KIND_TABLES, REGISTRY, study_kind
+
+    assert KIND_NAMES == ("simulation", "recoverable_set") == tuple(spec_module.KINDS)
+    assert KIND_TABLES == {"simulation": ("initial", "kicks", "record"), "recoverable_set": ("recoverable",)}
+    assert all(study_kind(name) is REGISTRY[name] and REGISTRY[name].name == name for name in KIND_NAMES)
+    assert REGISTRY["recoverable_set"].side_tables == ("solves",) and REGISTRY["simulation"].side_tables == ()
+    with pytest.raises(ValueError, match="kind = 'montecarlo': must be one of simulation, recoverable_set"):
+        study_kind("montecarlo")
+
+
+def test_simulation_kind_lists_every_problem_of_a_parameter_set_in_one_go(tmp_path):
+    from dataclasses import replace
+
+    from logbalance.studies.simulation_study import SIMULATION
+
+    spec = load_spec(write(tmp_path, PAIRED.format(crn="false")))
+    p = spec.parameter_set(spec.values(0))
+    assert SIMULATION.validate(spec, [p], [{}]) == []
+    short = replace(p, horizon=0.02, controller=replace(p.controller, control_period=0.02))
+    problems = SIMULATION.validate(spec, [short, short], [{}])
+    assert len(problems) == 2  # each problem once, although two parameter sets have it
+    assert problems[0].startswith(f"{tmp_path / 'x.toml'}: kicks.window = 0.05: must be <= horizon = 0.02")
+    assert "kicks.duration = 0.01: must be >= controller.control_period = 0.02" in problems[1]
+
+
+def test_recoverable_kind_needs_joint_ranges(tmp_path):
+    from dataclasses import replace
+
+    from logbalance.studies.recoverable_study import RECOVERABLE_SET
+
+    spec = load_spec(write(tmp_path, TINY_RECOVERABLE))
+    p = spec.parameter_set(spec.values(0))
+    assert RECOVERABLE_SET.validate(spec, [p], [spec.values(0), spec.values(1)]) == []
+    free = replace(p, criteria=replace(p.criteria, joint_ranges=None))
+    (problem,) = RECOVERABLE_SET.validate(spec, [p, free], [spec.values(0)])
+    assert problem.startswith(f'{tmp_path / "x.toml"}: criteria.joint_ranges = "none": a recoverable-set')
+
+
+def test_each_kind_counts_its_outcomes_without_the_error_rows():
+    from logbalance.studies.kinds import REGISTRY
+
+    table = pd.DataFrame(
+        {
+            "stabilized": [True, False, False, False, False],
+            "fallen": pd.array([False, True, True, None, False], dtype="boolean"),
+            "fall_reason": ["", "foot_tilt", "foot_tilt", "error", ""],
+            "recovered": [0.01, np.nan, 0.02, 0.03, np.nan],
+            "error": ["", "", "", "boom", ""],
+        }
+    )
+    counts = REGISTRY["simulation"].counts(table)
+    assert counts == {"stabilized": 1, "fallen": 2, "not_stabilized": 1, "fall_reasons": {"foot_tilt": 2}}
+    assert REGISTRY["simulation"].summary({**counts, "errors": 1}) == (
+        "1 stabilized, 2 fallen (foot_tilt 2), 1 standing but not stabilized, 1 errors."
+    )
+    assert REGISTRY["recoverable_set"].counts(table) == {"edges_found": 2}
+
+
+def test_a_recoverable_chunk_that_could_not_run_is_error_rows_with_its_values(tmp_path):
+    from logbalance.studies.chunk import Chunk
+    from logbalance.studies.recoverable_study import RECOVERABLE_SET
+
+    spec = load_spec(write(tmp_path, TINY_RECOVERABLE))
+    frame = RECOVERABLE_SET.error_result(spec, Chunk(1, (1,), 2), "the worker process died").frame
+    assert frame.to_dict("records") == [
+        {"scenario": 1, "chunk": 1, "recoverable.limits": "human_2x", "error": "the worker process died"}
+    ]
+
+
 # ------------------------------------------------------------------ paired draws and limit sweeps
 
 
@@ -200,6 +277,9 @@ runs = 1
 horizon = 0.05
 chunk_size = 22
 
+[stabilization]  # inside the short horizon
+window = 0.05
+
 [validity]
 torque_limits = ["human", "none"]
 
@@ -214,6 +294,9 @@ seed = 0
 runs = 1
 horizon = 0.05
 chunk_size = 33
+
+[stabilization]  # inside the short horizon
+window = 0.05
 
 [validity]
 mu = [0.4, 0.6, 0.8]

@@ -51,6 +51,12 @@ def build_closed_loop(
     validity : ValidityLimits
         The verdict's limits: the monitor judges every sample by them, and the
         switched controller's safety filter keeps them.
+    body : BodyParams
+        The body.
+    criteria : FallCriteria
+        The monitor's fall test.
+    gains : LqrGains or None
+        The switched controller's LQR gains; None: lqr_gains(body, controller).
     """
     n = check_batch_size(batch_size)
     b = DiagramBuilder()

@@ -43,12 +43,24 @@ class HipForceSchedule(BatchedSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, update)
 
     def schedule(self, context: Context) -> np.ndarray:
-        """(N, K, 4) kicks; rows of zeros are no kick."""
+        """(N, K, 4) kicks; rows of zeros are no kick.
+
+        Parameters
+        ----------
+        context : Context
+            The system's context.
+        """
         values = context.get_numeric_parameter(self._schedule).get_value()
         return values.reshape(self.batch_size, max(1, self.max_kicks), len(KICK_FIELDS))
 
     def set_schedule(self, context: Context, kicks: np.ndarray) -> None:
-        """Set (N, K', 4) kicks with K' <= max_kicks (padded with no kick)."""
+        """Set (N, K', 4) kicks with K' <= max_kicks (padded with no kick).
+
+        Parameters
+        ----------
+        context : Context
+            The system's context (mutable).
+        """
         kicks = np.asarray(kicks, dtype=float)
         if kicks.ndim != 3 or kicks.shape[0] != self.batch_size or kicks.shape[2] != len(KICK_FIELDS):
             raise ValueError(f"kicks must have shape ({self.batch_size}, K, 4), not {kicks.shape}")
@@ -59,6 +71,15 @@ class HipForceSchedule(BatchedSystem):
         context.get_mutable_numeric_parameter(self._schedule).SetFromVector(full.reshape(-1))
 
     def force_at(self, context: Context, k: int) -> np.ndarray:
+        """(N, 2) hip force [F_x, F_y] [N] at sample k: the sum of the kicks on at k h.
+
+        Parameters
+        ----------
+        context : Context
+            The system's context (its schedule).
+        k : int
+            The sample's index.
+        """
         kicks = self.schedule(context)
         start = np.rint(kicks[..., 0] / self.period)
         end = np.rint(kicks[..., 1] / self.period)

@@ -39,6 +39,7 @@ from logbalance.plants import dynamics
 from logbalance.plants import validity as vl
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_limits import JOINT_ROWS, JointRanges
+from logbalance.plants.validation import check_fields
 from logbalance.systems.batched import BatchedSystem, apply_gain
 
 FALL_REASONS = (
@@ -109,7 +110,7 @@ CROSSING_BAND = 5e-4
 
 @dataclass(frozen=True)
 class FallCriteria:
-    """Thresholds of the fall test.
+    """Thresholds of the fall test (fall_reason).
 
     Attributes
     ----------
@@ -118,10 +119,12 @@ class FallCriteria:
         controller's, not a fall, and is not used here). None checks no
         joint range, as the paper's model has none.
     max_rate : float
-        Joint rate [rad/s] above which a run counts as diverged.
+        Joint rate [rad/s], > 0, above which a run counts as diverged.
     singular_margin : float
-        Distance [m] of the contact from the ankle below which a run counts as
-        diverged.
+        Distance [m] along the foot, >= 0, of the contact from the ankle below
+        which a run counts as diverged (Eq. (1) is singular at l0 = r theta).
+        0 tests no margin: a run that reaches the singularity is then caught
+        by its non-finite state.
     """
 
     joint_ranges: JointRanges | None = field(default_factory=JointRanges)
@@ -131,12 +134,8 @@ class FallCriteria:
     def __post_init__(self) -> None:
         if self.joint_ranges is not None and not isinstance(self.joint_ranges, JointRanges):
             raise TypeError("FallCriteria.joint_ranges must be a JointRanges or None")
-        for name in ("max_rate", "singular_margin"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"FallCriteria.{name} = {value!r}: must be a number")
-            if not value > 0:
-                raise ValueError(f"FallCriteria.{name} = {value!r}: must be > 0")
+        check_fields(self, "max_rate")
+        check_fields(self, "singular_margin", bound="nonnegative")
 
 
 def _initial_metrics(n: int) -> np.ndarray:
@@ -156,7 +155,20 @@ def _initial_metrics(n: int) -> np.ndarray:
 
 
 def fall_reason(x: np.ndarray, contact: np.ndarray, body: BodyParams, criteria: FallCriteria) -> np.ndarray:
-    """Code into FALL_REASONS per instance (0: standing) from (N, 6) states and (N, 4) contacts."""
+    """Code into FALL_REASONS per instance (0: standing) from (N, 6) states and (N, 4) contacts.
+
+    Parameters
+    ----------
+    x : array (N, 6)
+        Plant states [theta, alpha, beta, rates] [rad, rad/s].
+    contact : array (N, 4)
+        The plant's contact output [F_n, F_t, friction demand, contact position on the foot] [N, N,
+        1, m].
+    body : BodyParams
+        The body.
+    criteria : FallCriteria
+        The fall test's thresholds.
+    """
     if criteria.joint_ranges is None:
         joints = np.zeros((len(x), 4), dtype=bool)
     else:

@@ -80,6 +80,15 @@ def build_muscle_controller(
     Case 1 planner always uses the pendulum design (Case1Params.design = "pendulum"), so
     gains of another design are recomputed for it. ``validity`` (the verdict's limits)
     goes to the nested torque controller's safety filter ("switched").
+
+    Parameters
+    ----------
+    body : BodyParams
+        The body.
+    muscles : MuscleControl
+        The muscle controller's layers and parameters.
+    batch_size : int
+        Instances N.
     """
     n = check_batch_size(batch_size)
     m = muscles.actuators
@@ -158,6 +167,29 @@ def build_muscle_closed_loop(
     Parameters as ``build_closed_loop``; ``muscles`` chooses the layers and
     the muscles (``muscles.enabled`` is not consulted: this builder is the
     muscle loop).
+
+    Parameters
+    ----------
+    body : BodyParams
+        The body.
+    controller : ControllerParams
+        As build_muscle_controller's.
+    muscles : MuscleControl
+        The muscle controller's layers and the muscles.
+    batch_size : int
+        Instances N.
+    max_kicks : int
+        Kicks per scenario the schedule holds.
+    criteria : FallCriteria
+        The monitor's fall test.
+    window_start : float
+        Start [s] of the final window (FallMonitor).
+    window_mid : float or None
+        Start [s] of the window's later half (FallMonitor).
+    gains : LqrGains or None
+        As build_muscle_controller's.
+    validity : ValidityLimits
+        The verdict's limits, for the monitor and the nested safety filter.
     """
     n = check_batch_size(batch_size)
     b = DiagramBuilder()

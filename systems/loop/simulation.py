@@ -21,7 +21,7 @@ from logbalance.plants import dynamics
 from logbalance.plants import validity as vl
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import COM_NAMES, CONTACT_NAMES, STATE_NAMES
-from logbalance.plants.validation import check_choice
+from logbalance.plants.validation import check_choice, check_fields
 from logbalance.systems.loop.closed_loop import build_closed_loop
 from logbalance.systems.loop.fall_monitor import (
     FALL_REASONS,
@@ -93,10 +93,14 @@ class StabilizationCriterion:
 
     Attributes
     ----------
-    window : float  [s], the final window's length, > 0
-    com_band : float or None  [m]; None: the supervisor's com_enter_case2
-    beta_band : float or None  [rad]; None: the supervisor's beta_enter_case3
-    settled : float  [m], |COM_x| that counts as at rest
+    window : float
+        The final window's length [s], > 0.
+    com_band : float or None
+        Bound on |COM_x| over the window [m], > 0; None: the supervisor's com_enter_case2.
+    beta_band : float or None
+        Bound on |beta_tilde| over the window [rad], > 0; None: the supervisor's beta_enter_case3.
+    settled : float
+        |COM_x| [m], > 0, that counts as at rest.
     """
 
     window: float = 1.0
@@ -105,14 +109,8 @@ class StabilizationCriterion:
     settled: float = 1e-3
 
     def __post_init__(self) -> None:
-        for name in ("window", "com_band", "beta_band", "settled"):
-            value = getattr(self, name)
-            if value is None and name in ("com_band", "beta_band"):
-                continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"StabilizationCriterion.{name} = {value!r}: must be a number")
-            if not value > 0:
-                raise ValueError(f"StabilizationCriterion.{name} = {value!r}: must be > 0")
+        check_fields(self, "window", "settled")
+        check_fields(self, "com_band", "beta_band", optional=True)
 
 
 @dataclass
@@ -198,6 +196,17 @@ class BatchSimulator:
         every ``record_period`` s (default: every control sample). A row at
         time t holds the state x(t) and the commands (tau, case, theta_des,
         hip_force) held over (t - h, t], the ones that brought the state there.
+
+        Parameters
+        ----------
+        initial_states : array (n, 6)
+            Initial plant states [theta, alpha, beta, rates], n <= batch_size.
+        kicks : array (n, K, 4) or None
+            Kicks [t_start, t_end, F_x, F_y] [s, s, N, N] per scenario; None: none.
+        record : sequence of int
+            Rows whose trajectories to keep.
+        record_period : float or None
+            Their sample period [s]; None: the control period.
         """
         x0 = np.asarray(initial_states, dtype=float)
         n, big_n = len(x0), self.batch_size

@@ -26,17 +26,41 @@ from logbalance.systems.batched import BatchedSystem, interleave
 
 
 def softplus(force: np.ndarray, sharpness: float) -> np.ndarray:
-    """ln(1 + exp(k F)) / k [N], elementwise, without overflow (k = sharpness [1/N])."""
+    """ln(1 + exp(k F)) / k [N], elementwise, without overflow (k = sharpness [1/N]).
+
+    Parameters
+    ----------
+    force : array
+        Force [N].
+    sharpness : float
+        k [1/N], > 0.
+    """
     return np.logaddexp(0.0, sharpness * np.asarray(force, dtype=float)) / sharpness
 
 
 def lqr_filter(force_des: np.ndarray, f_max: np.ndarray, sharpness: float) -> np.ndarray:
-    """Eq. (lqr_filter) with min: a = min(softplus_k(F_des) / F^max, 1) [1], in (0, 1]."""
+    """Eq. (lqr_filter) with min: a = min(softplus_k(F_des) / F^max, 1) [1], in (0, 1].
+
+    Parameters
+    ----------
+    force_des : array (..., m)
+        Desired active forces [N], either sign.
+    f_max : array (m,)
+        Maximal forces [N].
+    sharpness : float
+        The softplus's k [1/N].
+    """
     return np.minimum(softplus(force_des, sharpness) / np.asarray(f_max, dtype=float), 1.0)
 
 
 def split_ankle_force(f_ankle_des: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. (pid_filter)'s split: (F1_des, F2_des) = (max(F, 0), max(-F, 0)) [N]."""
+    """Eq. (pid_filter)'s split: (F1_des, F2_des) = (max(F, 0), max(-F, 0)) [N].
+
+    Parameters
+    ----------
+    f_ankle_des : array
+        Desired ankle force [N]: > 0 for the dorsiflexor F1, < 0 for the plantarflexor F2.
+    """
     f = np.asarray(f_ankle_des, dtype=float)
     return np.maximum(f, 0.0), np.maximum(-f, 0.0)
 

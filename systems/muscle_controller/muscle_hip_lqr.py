@@ -53,6 +53,13 @@ def linearize_with_muscles(
     Input: the activations [a1..a4] [1]; output: the plant state. Activation
     dynamics, if set in ``muscle``, are left out (the design model takes
     the activation as the force's input directly).
+
+    Parameters
+    ----------
+    body : BodyParams
+        The body.
+    muscle : MuscleParams
+        The muscles' geometry and strengths.
     """
     muscle = dataclasses.replace(muscle, activation_dynamics=False)
     b = DiagramBuilder()
@@ -72,7 +79,15 @@ def linearize_with_muscles(
 def hip_design_model(
     body: BodyParams = BodyParams(), muscle: MuscleParams = MuscleParams()
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(A_h (2, 2), B_h (2, 2)): the hip model on (eta_tilde, eta_tilde_dot), inputs (F3, F4) [N]."""
+    """(A_h (2, 2), B_h (2, 2)): the hip model on (eta_tilde, eta_tilde_dot), inputs (F3, F4) [N].
+
+    Parameters
+    ----------
+    body : BodyParams
+        The body.
+    muscle : MuscleParams
+        The muscles' geometry and strengths.
+    """
     lin = linearize_with_muscles(body, muscle)
     t = np.kron(np.eye(2), _TO_HIP_ANGLE)
     a = t @ lin.A() @ np.linalg.inv(t)
@@ -86,7 +101,17 @@ def hip_lqr_gain(
     muscle: MuscleParams = MuscleParams(),
     params: MuscleHipParams = MuscleHipParams(),
 ) -> np.ndarray:
-    """K (2, 2) [N/rad, N s/rad]: [F3_des, F4_des] = -K [eta_tilde, eta_tilde_dot]."""
+    """K (2, 2) [N/rad, N s/rad]: [F3_des, F4_des] = -K [eta_tilde, eta_tilde_dot].
+
+    Parameters
+    ----------
+    body : BodyParams
+        The body.
+    muscle : MuscleParams
+        The muscles' geometry and strengths.
+    params : MuscleHipParams
+        The LQR's weights.
+    """
     a, b = hip_design_model(body, muscle)
     k, _ = LinearQuadraticRegulator(
         a, b, np.diag([params.q_eta, params.q_eta_dot]), params.r_force * np.eye(2)

@@ -30,7 +30,21 @@ from logbalance.systems.muscle_controller.muscle_filters import lqr_filter
 def torque_to_activation(
     tau: np.ndarray, q: np.ndarray, body: BodyParams, muscle: MuscleParams, sharpness: float
 ) -> np.ndarray:
-    """(N, 4) activations [1] from (N, 2) torques [N m] at (N, 3) postures [rad]; see the module docstring."""
+    """(N, 4) activations [1] from (N, 2) torques [N m] at (N, 3) postures [rad]; see the module docstring.
+
+    Parameters
+    ----------
+    tau : array (N, 2)
+        Torques [tau1, tau2] [N m].
+    q : array (N, 3)
+        Postures (theta, alpha, beta) [rad].
+    body : BodyParams
+        The body.
+    muscle : MuscleParams
+        The muscles' geometry and strengths.
+    sharpness : float
+        The softplus's k [1/N] (muscle_filters.lqr_filter).
+    """
     f0 = mg.equilibrium_forces(body, muscle)
     r = np.asarray(mg.lever_arms(q, body, muscle), dtype=float)
     h = r * np.asarray(mg.PAPER_SIGNS)

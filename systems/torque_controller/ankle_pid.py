@@ -10,8 +10,6 @@ tau1_eq is the equilibrium torque, the integral's natural starting value.
 The output is clamped below at the contact floor (F_n = tau1 / (l0 - r theta)
 must stay positive) and, with torque limits, to them; the integral is frozen
 while a clamp holds against it (conditional integration, an anti-windup).
-With ``hold_input``, an input ``hold`` (1 per instance where theta_des is held
-by the ankle-range bound, foot_angle.FootAngleLimits) freezes the integral too.
 """
 
 from __future__ import annotations
@@ -26,10 +24,22 @@ from logbalance.systems.torque_controller.joint_torques import torque_bounds
 
 
 class AnklePID(BatchedSystem):
-    """Inputs ``theta_des`` [rad], ``features``; output ``tau1`` [N m].
+    """Inputs ``theta_des`` [rad], ``features`` (body_features.FEATURES); output ``tau1`` [N m].
 
-    Discrete state: the integral of e [rad s]. ``hold_input`` adds an input
-    ``hold`` (1 per instance: do not integrate at this sample).
+    Discrete state: the integral of e [rad s], updated every ``period``.
+
+    Parameters
+    ----------
+    params : AnklePIDParams
+        Gains, the integral's bound and the contact floor.
+    tau1_eq : float
+        The ankle torque at the equilibrium [N m].
+    period : float
+        The control period h [s].
+    limits : TorqueLimits or None
+        The controller's torque limits (the output is clamped to them); None: none.
+    batch_size : int
+        Instances N.
     """
 
     def __init__(
@@ -39,7 +49,6 @@ class AnklePID(BatchedSystem):
         period: float,
         limits: TorqueLimits | None = None,
         batch_size: int = 1,
-        hold_input: bool = False,
     ):
         super().__init__(batch_size)
         self.params = params
@@ -47,8 +56,6 @@ class AnklePID(BatchedSystem):
         lo, hi = lower[0], upper[0]
         self.declare_input("theta_des", 1)
         self.declare_input("features", len(F))
-        if hold_input:
-            self.declare_input("hold", 1)
         self._integral = self.DeclareDiscreteState(np.zeros(self.batch_size))
 
         def unclamped(context):
@@ -64,8 +71,6 @@ class AnklePID(BatchedSystem):
             e, tau1 = unclamped(context)
             # Integrating e lowers tau1, so hold the integral where that would deepen a clamp.
             held = ((tau1 <= lo) & (e > 0)) | ((tau1 >= hi) & (e < 0))
-            if hold_input:
-                held |= self.read(context, "hold")[:, 0] > 0.5
             integral = context.get_discrete_state(self._integral).get_value()
             new = np.clip(
                 integral + np.where(held, 0.0, period * e), -params.integral_limit, params.integral_limit

@@ -4,7 +4,7 @@ Case 3 restores the torso, and braking the torso pushes the lower body the
 other way (the C4 tau2 term of its model). Without this layer the extrapolated
 centre of mass XCoM = COM_x + COM_x_dot / omega0 can leave the band that
 sends Case 3 back to Case 2, and the supervisor then alternates 2 <-> 3 in
-20-70 ms episodes: a chattering (Filippov sliding) motion on the band's edge,
+short episodes: a chattering (Filippov sliding) motion on the band's edge,
 with Case 2's hip torque holding the XCoM and Case 3's restoring the torso in
 turn. This layer makes that motion's equivalent control explicit (Utkin
 1977): in Case 3 it changes tau2 as little as it must for the first-order
@@ -25,15 +25,11 @@ affine in tau2 with tau1 as the ankle PID commands it (the hip force, which
 the controller does not measure, taken as zero). Each condition is then a
 bound on tau2; where the two conflict, tau2 is held nearest the command
 between them (the least summed violation). Outside Case 3 the torque passes
-unchanged, and so it does with the XCoM beyond
-``CaptureFilterParams.max_xcom`` (2 cm by default, the band of Case 1):
-the barrier keeps the XCoM in a band it is in, and a COM handed over
-outside that band is falling, which is Case 2's work (3 -> 2), not a
-demand on Case 3's hip to bring it back at the barrier's rate (acting at
-every XCoM, the filter lost the IC sweep's leans from -4.9 cm back and from
-8.2 cm forward to the joints' ranges; docs/controller.md). Optionally it
-passes the torque with the torso bent beyond ``max_beta_tilde`` too. The
-joint-range filter (range_filter.py) acts after this layer, so the
+unchanged, and so it does with |XCoM| at or beyond ``max_xcom``
+(ControllerParams.capture_max_xcom, the supervisor's com_enter_case2, the
+band of Case 1): the barrier keeps the XCoM in a band it is in, and a COM
+handed over outside that band is falling, which is Case 2's work (3 -> 2).
+The joint-range filter (range_filter.py) acts after this layer, so the
 anatomical ranges keep priority over the band.
 """
 
@@ -50,7 +46,24 @@ from logbalance.systems.torque_controller.controller_params import CaptureFilter
 def xcom_rate_affine(
     x: np.ndarray, tau1: np.ndarray, body: BodyParams, omega0: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(xcom, d0, d1), each (N,): XCoM [m] and XCoM' = d0 + d1 tau2 [m/s], tau1 (N,) given [N m]."""
+    """The XCoM and its rate as an affine function of tau2: XCoM' = d0 + d1 tau2 [m/s].
+
+    Parameters
+    ----------
+    x : (N, 6) array
+        Plant states [theta, alpha, beta, rates] [rad, rad/s].
+    tau1 : (N,) array
+        The ankle torque [N m], held as given.
+    body : BodyParams
+        The body.
+    omega0 : float
+        sqrt(g / L) [1/s], the XCoM's extrapolation rate.
+
+    Returns
+    -------
+    (xcom, d0, d1) : (N,) arrays
+        XCoM [m], d0 [m/s] and d1 [m/(s N m)], with no hip force.
+    """
     q, v = x[:, :3], x[:, 3:]
     no_force = np.zeros((x.shape[0], 2))
     drift, per_tau1, per_tau2 = dynamics.affine_in_torques(q, v, body)
@@ -69,7 +82,19 @@ def xcom_rate_affine(
 def capture_tau2(
     tau2: np.ndarray, xcom: np.ndarray, d0: np.ndarray, d1: np.ndarray, band: float, rate: float
 ) -> np.ndarray:
-    """tau2 (N,) nearest the command with -rate (band + xcom) <= d0 + d1 tau2 <= rate (band - xcom)."""
+    """tau2 (N,) nearest the command with -rate (band + xcom) <= d0 + d1 tau2 <= rate (band - xcom).
+
+    Parameters
+    ----------
+    tau2 : (N,) array
+        The commanded hip torque [N m].
+    xcom, d0, d1 : (N,) arrays
+        xcom_rate_affine's XCoM [m] and XCoM' = d0 + d1 tau2 [m/s].
+    band : float
+        The band's half-width [m].
+    rate : float
+        The barrier's rate lam [1/s].
+    """
     hi_rate, lo_rate = rate * (band - xcom), -rate * (band + xcom)
     with np.errstate(divide="ignore", invalid="ignore"):
         a, b = (hi_rate - d0) / d1, (lo_rate - d0) / d1
@@ -82,12 +107,31 @@ def capture_tau2(
 
 
 class CaptureFilter(BatchedSystem):
-    """Inputs ``tau1``, ``tau2`` [N m], ``state``, ``case``; output ``tau2`` [N m].
+    """Inputs ``tau1``, ``tau2`` [N m], ``state``, ``case``; output ``tau2`` [N m]; see the module docstring.
 
-    ``omega0`` [1/s] is the supervisor's (sqrt(g / L)); see the module docstring.
+    Parameters
+    ----------
+    body : BodyParams
+        The body.
+    params : CaptureFilterParams
+        The band and the barrier's rate.
+    omega0 : float
+        The supervisor's sqrt(g / L) [1/s].
+    max_xcom : float
+        |XCoM| [m] at and beyond which the torque passes unchanged
+        (ControllerParams.capture_max_xcom; inf: the filter acts at every XCoM).
+    batch_size : int
+        Instances N.
     """
 
-    def __init__(self, body: BodyParams, params: CaptureFilterParams, omega0: float, batch_size: int = 1):
+    def __init__(
+        self,
+        body: BodyParams,
+        params: CaptureFilterParams,
+        omega0: float,
+        max_xcom: float,
+        batch_size: int = 1,
+    ):
         super().__init__(batch_size)
         self.declare_input("tau1", 1)
         self.declare_input("tau2", 1)
@@ -97,14 +141,11 @@ class CaptureFilter(BatchedSystem):
         def law(context):
             tau2, state = self.read(context, "tau2")[:, 0], self.read(context, "state")
             in3 = self.read(context, "case")[:, 0] == 3
-            if params.max_beta_tilde is not None:
-                in3 &= np.abs(state[:, 2] - body.beta0) < params.max_beta_tilde
             if not in3.any():
                 return tau2[:, None]
             xcom, d0, d1 = xcom_rate_affine(state[in3], self.read(context, "tau1")[in3, 0], body, omega0)
             bounded = capture_tau2(tau2[in3], xcom, d0, d1, params.band, params.rate)
-            if params.max_xcom is not None:
-                bounded = np.where(np.abs(xcom) < params.max_xcom, bounded, tau2[in3])
+            bounded = np.where(np.abs(xcom) < max_xcom, bounded, tau2[in3])
             out = tau2.copy()
             out[in3] = bounded
             return out[:, None]

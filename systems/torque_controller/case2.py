@@ -1,49 +1,45 @@
-"""Case 2 layer: the aggressive hip LQR driving the COM (design model: Case2Params.model).
+"""Case 2 layer: the aggressive hip LQR driving the COM, on the paper's model COM_x'' = C1 tau2.
 
-Its closed-loop model, run forward from the present state for a preview time,
-gives the paper's "closed-loop optimal state" COM_x_des for the ankle.
+Its second output is the COM_x that Eq. (ankle_nl) maps to the foot angle
+(foot_angle.ComToFootAngle): the present COM_x.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
 
 from logbalance.systems.batched import BatchedSystem, apply_gain
 from logbalance.systems.body_features import F
 
 
 class Case2Planner(BatchedSystem):
-    """[tau2, COM_x_des] from the model's state s. Input ``features``; outputs ``tau2``, ``com_x_des``.
+    """tau2 = tau2_eq - K [COM_x, COM_x_dot] [N m] and COM_x_des = COM_x [m].
 
-    s = [COM_x, COM_x_dot] for a (1, 2) gain (model "com"), or
-    [beta_tilde, beta_tilde_dot, COM_x, COM_x_dot] for a (1, 4) gain (model "torso");
-    tau2 = tau2_eq - K s [N m];
-    COM_x_des = the COM_x row of expm((A - B K) preview) s [m].
+    Input ``features`` (body_features.FEATURES); outputs ``tau2``, ``com_x_des``.
+
+    Parameters
+    ----------
+    gain : (1, 2) array
+        The LQR gain K on [COM_x, COM_x_dot] [N m/m, N m s/m] (design_models.LqrGains.case2).
+    tau2_eq : float
+        The hip torque at the equilibrium [N m].
+    batch_size : int
+        Instances N.
     """
 
-    def __init__(
-        self, gain: np.ndarray, closed_loop: np.ndarray, preview: float, tau2_eq: float, batch_size=1
-    ):
+    def __init__(self, gain: np.ndarray, tau2_eq: float, batch_size: int = 1):
         super().__init__(batch_size)
         k = np.asarray(gain, dtype=float).reshape(-1)
-        if k.size == 2:
-            cols, com_row = [F["COM_x"], F["COM_x_dot"]], 0
-        elif k.size == 4:
-            cols, com_row = [F["beta_tilde"], F["beta_tilde_dot"], F["COM_x"], F["COM_x_dot"]], 2
-        else:
-            raise ValueError(f"Case 2 gain of {k.size} columns: expected 2 or 4")
-        row = expm(np.asarray(closed_loop) * preview)[com_row]
+        if k.size != 2:
+            raise ValueError(f"Case 2 gain of {k.size} columns: expected 2")
+        cols = [F["COM_x"], F["COM_x_dot"]]
         self.declare_input("features", len(F))
 
-        def state(context):
-            return self.read(context, "features")[:, cols]
-
         def tau2(context):
-            return tau2_eq - apply_gain(k[None], state(context))[:, 0]
+            return tau2_eq - apply_gain(k[None], self.read(context, "features")[:, cols])[:, 0]
 
         def com_x_des(context):
-            return apply_gain(row[None], state(context))
+            return self.read(context, "features")[:, F["COM_x"] : F["COM_x"] + 1]
 
         self.declare_direct_output("tau2", 1, tau2, ("features",))
         self.declare_direct_output("com_x_des", 1, com_x_des, ("features",))

@@ -76,7 +76,13 @@ class ReducedConstants:
 
 
 def paper_constants(p: BodyParams) -> ReducedConstants:
-    """The reduced models' constants from the paper's own equations."""
+    """The reduced models' constants from the paper's own equations.
+
+    Parameters
+    ----------
+    p : BodyParams
+        The body.
+    """
     eq = dynamics.equilibrium(p)
     com_y = float(dynamics.com(eq.q, np.zeros(3), p)[1])
     height = com_y - p.r  # COM above the contact point at the top of the log
@@ -88,7 +94,13 @@ def paper_constants(p: BodyParams) -> ReducedConstants:
 
 
 def linearized_constants(p: BodyParams) -> ReducedConstants:
-    """The reduced models' constants from Drake's Linearize of the full plant."""
+    """The reduced models' constants from Drake's Linearize of the full plant.
+
+    Parameters
+    ----------
+    p : BodyParams
+        The body.
+    """
     lin = linearize_at_equilibrium(p, output="com")
     a, b, c = lin.A(), lin.B(), lin.C()
     com_x_ddot = c[2] @ a  # d(COM_x'')/dx: COM_x_dot = c[2] x, so COM_x'' = c[2] (A x + B u)
@@ -101,7 +113,15 @@ def linearized_constants(p: BodyParams) -> ReducedConstants:
 
 
 def design_constants(p: BodyParams, controller: ControllerParams) -> ReducedConstants:
-    """The constants of the design model the controller names."""
+    """The constants of the design model the controller names.
+
+    Parameters
+    ----------
+    p : BodyParams
+        The body.
+    controller : ControllerParams
+        The controller's parameters.
+    """
     if controller.design_model == "paper":
         return paper_constants(p)
     return linearized_constants(p)
@@ -116,11 +136,8 @@ class LqrGains:
     case1 : (1, 2) or (1, 8) array
         x_contact_des = -K [COM_x, COM_x_dot] (design "pendulum") or -K features
         (design "inner_loop", every feature in the order of FEATURES).
-    case2 : (1, 2) or (1, 4) array
-        tau2 - tau2_eq = -K [COM_x, COM_x_dot] (model "com") or
-        -K [beta_tilde, beta_tilde_dot, COM_x, COM_x_dot] (model "torso").
-    case2_closed_loop : (2, 2) or (4, 4) array
-        A - B K of Case 2's model, run forward to give COM_x_des.
+    case2 : (1, 2) array
+        tau2 - tau2_eq = -K [COM_x, COM_x_dot].
     case3 : (2, 4) array
         [tau2 - tau2_eq, x_contact_des] = -K [beta_tilde, beta_tilde_dot, COM_x, COM_x_dot].
     constants : ReducedConstants
@@ -128,45 +145,46 @@ class LqrGains:
 
     case1: np.ndarray
     case2: np.ndarray
-    case2_closed_loop: np.ndarray
     case3: np.ndarray
     constants: ReducedConstants
 
 
 def case1_model(k: ReducedConstants) -> tuple[np.ndarray, np.ndarray]:
-    """COM_x'' = (g/L)(COM_x - x_contact): state [COM_x, COM_x_dot], input x_contact."""
+    """COM_x'' = (g/L)(COM_x - x_contact): state [COM_x, COM_x_dot], input x_contact.
+
+    Parameters
+    ----------
+    k : ReducedConstants
+        The design model's constants.
+    """
     a = np.array([[0.0, 1.0], [k.g_over_L, 0.0]])
     b = np.array([[0.0], [-k.g_over_L]])
     return a, b
 
 
-def case2_model(
-    k: ReducedConstants, model: str = "com", contact_ratio: float = 0.0
-) -> tuple[np.ndarray, np.ndarray]:
-    """Case 2's design model (Case2Params.model), input tau2.
+def case2_model(k: ReducedConstants) -> tuple[np.ndarray, np.ndarray]:
+    """Case 2's design model, the paper's COM_x'' = C1 tau2 on [COM_x, COM_x_dot], input tau2.
 
-    "com": COM_x'' = C1 tau2 on [COM_x, COM_x_dot] (the paper's).
-    "torso": Case 3's model with tau2 its only input and the contact where
-    the ankle puts it, x_contact = contact_ratio COM_x:
-    beta_tilde'' = C3 tau2, COM_x'' = (g/L)(1 - contact_ratio) COM_x + C1 tau2,
-    on [beta_tilde, beta_tilde_dot, COM_x, COM_x_dot]. At contact_ratio = 1
-    (the contact under the COM, gravity cancelled as in the paper's Case 2)
-    the torso and the COM are one double integrator twice over and not
-    controllable apart; below 1 the hip must hold the pendulum by swinging
-    the torso, above 1 (the contact beyond the COM, as Eq. (ankle_nl)'s C2
-    intends) gravity helps and the LQR brakes the torso as it brings the COM back.
+    Parameters
+    ----------
+    k : ReducedConstants
+        The design model's constants (C1 [(m/s^2)/(N m)]).
+
+    Returns
+    -------
+    (A, B) : (2, 2) and (2, 1) arrays
     """
-    if model == "com":
-        return np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [k.C1]])
-    if model == "torso":
-        a, b = case3_model(k)
-        a[3, 2] = k.g_over_L * (1.0 - contact_ratio)
-        return a, b[:, :1]
-    raise ValueError(f"unknown Case 2 model {model!r}")
+    return np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [k.C1]])
 
 
 def case3_model(k: ReducedConstants) -> tuple[np.ndarray, np.ndarray]:
-    """beta_tilde'' = C3 tau2; COM_x'' = (g/L)(COM_x - x_contact) + C4 tau2."""
+    """beta_tilde'' = C3 tau2; COM_x'' = (g/L)(COM_x - x_contact) + C4 tau2.
+
+    Parameters
+    ----------
+    k : ReducedConstants
+        The design model's constants.
+    """
     a = np.zeros((4, 4))
     a[0, 1] = a[2, 3] = 1.0
     a[3, 2] = k.g_over_L
@@ -178,7 +196,17 @@ def case3_model(k: ReducedConstants) -> tuple[np.ndarray, np.ndarray]:
 
 
 def zoh_discretization(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """x' = A x + B u held over h s -> x[k+1] = Phi x[k] + Gamma u[k] (exact for a zero-order hold)."""
+    """x' = A x + B u held over h s -> x[k+1] = Phi x[k] + Gamma u[k] (exact for a zero-order hold).
+
+    Parameters
+    ----------
+    a : array (n, n)
+        The continuous-time A.
+    b : array (n, m)
+        The continuous-time B.
+    h : float
+        The hold's period [s].
+    """
     n, m = b.shape
     block = np.zeros((n + m, n + m))
     block[:n, :n], block[:n, n:] = a, b
@@ -191,6 +219,11 @@ def feature_jacobian(p: BodyParams) -> np.ndarray:
 
     The COM rows come from Drake's Linearize of the plant's ``com`` output; the
     others are exact (differences of angles and their rates).
+
+    Parameters
+    ----------
+    p : BodyParams
+        The body.
     """
     c = linearize_at_equilibrium(p, output="com").C()
     j = np.zeros((len(FEATURES), 6))
@@ -211,6 +244,13 @@ def case1_inner_loop_model(p: BodyParams, controller: ControllerParams) -> tuple
     +x_contact_des / r with ControllerParams.literal_asin_sign). The PID's
     integral is left out: the planner cannot see it, and with the default
     ki the loop that has it stays stable (tests/test_controller.py).
+
+    Parameters
+    ----------
+    p : BodyParams
+        The body.
+    controller : ControllerParams
+        The controller's parameters.
     """
     h = controller.control_period
     lin = linearize_at_equilibrium(p, output="state")
@@ -232,6 +272,13 @@ def case1_inner_loop_gain(p: BodyParams, controller: ControllerParams) -> np.nda
     state by INNER_LOOP_STATE_WEIGHT, and x_contact_des by r_contact. The gain
     on the plant's state is mapped onto the features by the pseudo-inverse of
     their Jacobian (exact: the features determine the state).
+
+    Parameters
+    ----------
+    p : BodyParams
+        The body.
+    controller : ControllerParams
+        The controller's parameters.
     """
     a, b = case1_inner_loop_model(p, controller)
     j = feature_jacobian(p)
@@ -246,7 +293,15 @@ def case1_inner_loop_gain(p: BodyParams, controller: ControllerParams) -> np.nda
 
 
 def lqr_gains(p: BodyParams, controller: ControllerParams) -> LqrGains:
-    """All upper-layer LQR gains for a body and controller configuration."""
+    """All upper-layer LQR gains for a body and controller configuration.
+
+    Parameters
+    ----------
+    p : BodyParams
+        The body.
+    controller : ControllerParams
+        The controller's parameters.
+    """
     k = design_constants(p, controller)
     c1, c2, c3 = controller.case1, controller.case2, controller.case3
     if c1.design == "inner_loop":
@@ -256,9 +311,8 @@ def lqr_gains(p: BodyParams, controller: ControllerParams) -> LqrGains:
         k1, _ = LinearQuadraticRegulator(
             a1, b1, np.diag([c1.q_com, c1.q_com_dot]), np.array([[c1.r_contact]])
         )
-    a2, b2 = case2_model(k, c2.model, c2.contact_ratio)
-    q2 = [c2.q_com, c2.q_com_dot] if c2.model == "com" else [c2.q_beta, c2.q_beta_dot, c2.q_com, c2.q_com_dot]
-    k2, _ = LinearQuadraticRegulator(a2, b2, np.diag(q2), np.array([[c2.r_tau2]]))
+    a2, b2 = case2_model(k)
+    k2, _ = LinearQuadraticRegulator(a2, b2, np.diag([c2.q_com, c2.q_com_dot]), np.array([[c2.r_tau2]]))
     a3, b3 = case3_model(k)
     k3, _ = LinearQuadraticRegulator(
         a3,
@@ -266,4 +320,4 @@ def lqr_gains(p: BodyParams, controller: ControllerParams) -> LqrGains:
         np.diag([c3.q_beta, c3.q_beta_dot, c3.q_com, c3.q_com_dot]),
         np.diag([c3.r_tau2, c3.r_contact]),
     )
-    return LqrGains(case1=k1, case2=k2, case2_closed_loop=a2 - b2 @ k2, case3=k3, constants=k)
+    return LqrGains(case1=k1, case2=k2, case3=k3, constants=k)

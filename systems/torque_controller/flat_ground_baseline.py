@@ -21,16 +21,31 @@ from pydrake.systems.primitives import ZeroOrderHold
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import check_batch_size
+from logbalance.plants.validation import check_fields
 from logbalance.systems.batched import BatchedSystem, apply_gain
 
 
 @dataclass(frozen=True)
 class FlatGroundParams:
-    """LQR weights of the flat-ground design: Q on (alpha, beta) [1/rad^2] and rates, R on tau [1/(N m)^2]."""
+    """LQR weights of the flat-ground design (fixed_ankle_model's state and input).
+
+    Attributes
+    ----------
+    q_angle : float
+        Weight on alpha and on beta [1/rad^2], > 0.
+    q_rate : float
+        Weight on their rates [s^2/rad^2], >= 0.
+    r_tau : float
+        Weight on tau1 and on tau2 [1/(N m)^2], > 0.
+    """
 
     q_angle: float = 100.0
     q_rate: float = 10.0
     r_tau: float = 1e-4
+
+    def __post_init__(self) -> None:
+        check_fields(self, "q_angle", "r_tau")
+        check_fields(self, "q_rate", bound="nonnegative")
 
 
 def fixed_ankle_model(p: BodyParams) -> tuple[np.ndarray, np.ndarray]:
@@ -38,6 +53,11 @@ def fixed_ankle_model(p: BodyParams) -> tuple[np.ndarray, np.ndarray]:
 
     State (alpha, beta, alpha_dot, beta_dot); input (tau1, tau2). The theta row
     of Eq. (1) is dropped, theta = theta_dot = 0: the ground holds the foot.
+
+    Parameters
+    ----------
+    p : BodyParams
+        The body.
     """
     eq = dynamics.equilibrium(p)
 
@@ -92,7 +112,19 @@ def build_flat_ground_controller(
     period: float = 1e-3,
     batch_size=1,
 ) -> Diagram:
-    """The baseline sampled at ``period`` [s]; ports as the switched controller's."""
+    """The baseline sampled at ``period`` [s]; ports as the switched controller's.
+
+    Parameters
+    ----------
+    body : BodyParams
+        The body.
+    params : FlatGroundParams
+        The LQR's weights.
+    period : float
+        Sample period [s].
+    batch_size : int
+        Instances N.
+    """
     n = check_batch_size(batch_size)
     builder = DiagramBuilder()
     sample = builder.AddNamedSystem("sample", ZeroOrderHold(period, 6 * n))

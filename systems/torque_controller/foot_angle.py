@@ -23,7 +23,19 @@ from logbalance.systems.batched import BatchedSystem, interleave
 
 
 def contact_to_foot_angle(x_contact_des: np.ndarray, r: float, limit: float, literal_sign: bool = False):
-    """theta_des [rad] = clip(-asin(clip(x_des / r, -1, 1)), -limit, limit)."""
+    """theta_des [rad] = clip(-asin(clip(x_des / r, -1, 1)), -limit, limit).
+
+    Parameters
+    ----------
+    x_contact_des : array
+        Desired contact point x [m].
+    r : float
+        The log's radius [m].
+    limit : float
+        Bound on |theta_des| [rad].
+    literal_sign : bool
+        Use the text's +asin (ControllerParams.literal_asin_sign).
+    """
     sign = 1.0 if literal_sign else -1.0
     theta = sign * np.arcsin(np.clip(x_contact_des / r, -1.0, 1.0))
     return np.clip(theta, -limit, limit)
@@ -33,6 +45,17 @@ def com_to_foot_angle(com_x_des: np.ndarray, r: float, c2: float, limit: float):
     """The paper's Eq. (ankle_nl): gamma = -asin(COM_x_des / r) - C2 sign; theta_des = clip(gamma).
 
     The offset is -C2 where COM_x_des > 0 and +C2 where COM_x_des <= 0, as written.
+
+    Parameters
+    ----------
+    com_x_des : array
+        COM_x_des [m].
+    r : float
+        The log's radius [m].
+    c2 : float
+        Eq. (ankle_nl)'s C2 [rad].
+    limit : float
+        Bound on |theta_des| [rad].
     """
     gamma = -np.arcsin(np.clip(com_x_des / r, -1.0, 1.0)) + np.where(com_x_des > 0, -c2, c2)
     return np.clip(gamma, -limit, limit)
@@ -72,6 +95,15 @@ def ankle_range_bounds(alpha: np.ndarray, ranges: JointRanges, margin: float):
     Dorsiflexion theta - alpha <= ankle_dorsiflexion_max - margin and
     plantarflexion alpha - theta <= ankle_plantarflexion_max - margin
     (``JointRanges.linear_bounds``).
+
+    Parameters
+    ----------
+    alpha : array
+        The leg angle [rad].
+    ranges : JointRanges
+        The ankle's anatomical range.
+    margin : float
+        How far inside it [rad].
     """
     alpha = np.asarray(alpha, dtype=float)
     return (
@@ -85,6 +117,17 @@ def limit_to_ankle_range(theta_des: np.ndarray, alpha: np.ndarray, ranges: Joint
 
     This bound is applied after (and takes precedence over) the foot's clip to
     +-theta_des_limit: leaving the ankle's range is a fall, the foot's clip is not.
+
+    Parameters
+    ----------
+    theta_des : array
+        The wanted foot angle [rad].
+    alpha : array
+        The leg angle [rad].
+    ranges : JointRanges
+        The ankle's anatomical range.
+    margin : float
+        How far inside it [rad].
     """
     lo, hi = ankle_range_bounds(alpha, ranges, margin)
     return np.clip(theta_des, lo, hi)
@@ -94,8 +137,16 @@ class FootAngleLimits(BatchedSystem):
     """Bound theta_des by the ankle's range at the present alpha.
 
     Inputs ``theta_des`` [rad] and ``state`` (the sampled [theta, alpha, beta,
-    rates]); outputs ``theta_des`` [rad] and ``limited`` (1 where the bound
-    changed theta_des, else 0).
+    rates]); output ``theta_des`` [rad], ``limit_to_ankle_range`` of the input.
+
+    Parameters
+    ----------
+    ranges : JointRanges
+        The ankle's anatomical range.
+    margin : float
+        How far inside the range [rad], >= 0.
+    batch_size : int
+        Instances N.
     """
 
     def __init__(self, ranges: JointRanges, margin: float, batch_size: int = 1):
@@ -105,7 +156,6 @@ class FootAngleLimits(BatchedSystem):
 
         def law(context):
             wanted = self.read(context, "theta_des")[:, 0]
-            bounded = limit_to_ankle_range(wanted, self.read(context, "state")[:, 1], ranges, margin)
-            return interleave(bounded, (bounded != wanted).astype(float))
+            return interleave(limit_to_ankle_range(wanted, self.read(context, "state")[:, 1], ranges, margin))
 
-        self.declare_direct_outputs((("theta_des", 1), ("limited", 1)), law, ("theta_des", "state"))
+        self.declare_direct_output("theta_des", 1, law, ("theta_des", "state"))

@@ -19,8 +19,8 @@ condition is a half-plane in (tau1, tau2):
 
     (s . M^-1 B) tau <= s . M^-1 (c + g) - 2 lam s . v + lam^2 h.
 
-``nearest_feasible`` returns the torque nearest the command in the norm
-sum_i ((tau_i - tau_cmd_i) / scale_i)^2 that meets the rows of each priority
+``nearest_feasible`` returns the torque nearest the command in the Euclidean
+norm [N m] that meets the rows of each priority
 level in turn within hard torque bounds. The two-variable program is solved
 exactly, per instance, by enumerating its candidate active sets (none, each
 row, each pair of rows). Where a level's rows cannot all be met, it takes
@@ -42,7 +42,7 @@ from logbalance.plants.human_limits import JOINT_ROWS, JointRanges
 
 #: Stand-in for an absent torque bound [N m]: far outside any torque the controller commands.
 UNBOUNDED = 1e9
-#: Slack within which a candidate counts as meeting a row, in the program's scaled units (N m / scale).
+#: Slack [N m] within which a candidate counts as meeting a row.
 FEASIBILITY_TOL = 1e-7
 
 
@@ -60,6 +60,21 @@ def barrier_rows(
     ``JointRanges.linear_bounds``' joint rows. ``affine`` is
     ``dynamics.affine_in_torques`` at x (q'' at tau = 0, d q''/d tau_k),
     computed here when not given.
+
+    Parameters
+    ----------
+    x : array (N, 6)
+        Plant states [theta, alpha, beta, rates].
+    body : BodyParams
+        The body.
+    ranges : JointRanges
+        The joint ranges.
+    rate : float
+        The barrier's rate lam [1/s].
+    margin : float
+        How far inside each range [rad].
+    affine : tuple or None
+        dynamics.affine_in_torques at x, or None to compute it.
     """
     q, v = x[:, :3], x[:, 3:]
     drift, per_tau1, per_tau2 = dynamics.affine_in_torques(q, v, body) if affine is None else affine
@@ -86,13 +101,12 @@ def nearest_feasible(
     levels: Sequence[tuple[np.ndarray, np.ndarray]],
     lower: np.ndarray,
     upper: np.ndarray,
-    scale: np.ndarray,
 ) -> np.ndarray:
-    """(N, 2) torques nearest ``command`` in the scaled norm, rows kept by priority, within the bounds.
+    """(N, 2) torques nearest ``command``, rows kept by priority, within the bounds.
 
     command (N, 2); ``levels`` a sequence of (g (N, m, 2), b (N, m)), the
-    rows g tau <= b of each priority level, highest first; lower, upper,
-    scale (2,). The bounds are hard. The program is lexicographic: the least
+    rows g tau <= b of each priority level, highest first; ``lower``,
+    ``upper`` (2,) [N m]. The bounds are hard. The program is lexicographic: the least
     summed violation of the first level's rows, then, among those, of the
     second's, and so on, then the nearest to the command. ``command`` must
     lie within the bounds.
@@ -109,7 +123,7 @@ def nearest_feasible(
         return command
     out = command.copy()
     bad = ~met
-    out[bad] = _solve(command[bad], [(g[bad], b[bad]) for g, b in levels], lower, upper, scale)
+    out[bad] = _solve(command[bad], [(g[bad], b[bad]) for g, b in levels], lower, upper)
     # The bounds are hard: a candidate on a bound lands on it to the last bit.
     return np.clip(out, lower, upper)
 
@@ -119,11 +133,10 @@ def _solve(
     levels: list[tuple[np.ndarray, np.ndarray]],
     lower: np.ndarray,
     upper: np.ndarray,
-    scale: np.ndarray,
 ) -> np.ndarray:
     """nearest_feasible's program by enumeration of its active sets (finite bounds).
 
-    In z = (tau - command) / scale every row is a line; the optimum of each
+    In z = tau - command every row is a line; the optimum of each
     level's least-violation program and of the final projection lies at an
     intersection of two rows' lines or at the projection onto one, so those
     candidates (and z = 0) hold it.
@@ -132,9 +145,9 @@ def _solve(
     g = np.concatenate([gl for gl, _ in levels], axis=1)
     b = np.concatenate([bl for _, bl in levels], axis=1)
     sizes = [gl.shape[1] for gl, _ in levels]
-    box_g = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]]) * np.tile(scale, 2)[:, None]
+    box_g = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
     box_b = np.concatenate([upper - command, command - lower], axis=1)
-    gz = np.concatenate([g * scale, np.broadcast_to(box_g, (n, 4, 2))], axis=1)
+    gz = np.concatenate([g, np.broadcast_to(box_g, (n, 4, 2))], axis=1)
     cz = np.concatenate([b - (g[..., 0] * command[:, :1] + g[..., 1] * command[:, 1:]), box_b], axis=1)
     rows = gz.shape[1]
     soft = g.shape[1]
@@ -171,4 +184,4 @@ def _solve(
         start += size
     cost = np.where(keep, z[..., 0] ** 2 + z[..., 1] ** 2, np.inf)
     chosen = z[np.arange(n), np.argmin(cost, axis=1)]
-    return command + chosen * scale
+    return command + chosen

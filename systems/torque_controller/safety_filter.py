@@ -9,7 +9,7 @@ Between the torque commands and the actuators, this layer returns the torque
    |F_t| <= mu_c F_n and F_n >= F_min_c, with mu_c and F_min_c derived from
    the verdict's mu and minimum normal force;
 3. the joint ranges' barrier conditions (``range_filter.barrier_rows``);
-4. the planners' command (the nearest point in the scaled norm).
+4. the planners' command (the nearest point in the Euclidean norm of the torques [N m]).
 
 The contact's conditions are affine in the torques at a given state: with
 q'' = a0 + a1 tau1 + a2 tau2 (``dynamics.affine_in_torques``, no hip force,
@@ -63,6 +63,19 @@ def contact_rows(
     F_t - mu F_n <= 0, -F_t - mu F_n <= 0, with F_n, F_t the log's force on
     the foot [N] under torques tau and no hip force. ``affine`` is
     ``dynamics.affine_in_torques`` at x, computed here when not given.
+
+    Parameters
+    ----------
+    x : array (N, 6)
+        Plant states [theta, alpha, beta, rates].
+    body : BodyParams
+        The body.
+    mu : float
+        The friction coefficient the filter keeps [1].
+    min_normal_force : float
+        The least normal force it keeps [N].
+    affine : tuple or None
+        dynamics.affine_in_torques at x, or None to compute it.
     """
     q, v = x[:, :3], x[:, 3:]
     theta = q[:, 0]
@@ -113,7 +126,6 @@ class SafetyFilter(BatchedSystem):
     ):
         super().__init__(batch_size)
         lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-        scale = np.array([range_params.tau1_scale, range_params.tau2_scale])
         mu_c = (1.0 - contact.friction_margin) * limits.mu
         f_min_c = limits.min_normal_force + contact.normal_margin
         self.declare_input("tau1", 1)
@@ -130,6 +142,6 @@ class SafetyFilter(BatchedSystem):
                 levels.append(contact_rows(x, body, mu_c, f_min_c, affine))
             if range_params.enabled:
                 levels.append(barrier_rows(x, body, ranges, range_params.rate, range_params.margin, affine))
-            return nearest_feasible(command, levels, lo, hi, scale)
+            return nearest_feasible(command, levels, lo, hi)
 
         self.declare_direct_outputs((("tau1", 1), ("tau2", 1)), filtered, ("tau1", "tau2", "state"))

@@ -2,10 +2,7 @@
 
 It samples the plant's state at the control period and keeps the active case
 (1, 2 or 3) per instance as discrete state; its output changes only at
-samples. The transition table is SupervisorParams' docstring. A second
-discrete state holds how long each instance has been in its case (for the
-minimum dwell times; it starts at infinity, so an instance that starts in a
-case may leave it at once).
+samples. The transition table is SupervisorParams' docstring.
 """
 
 from __future__ import annotations
@@ -24,23 +21,38 @@ def next_case(
     com_x: np.ndarray,
     beta_tilde: np.ndarray,
     s: SupervisorParams,
-    dwell: np.ndarray | None = None,
+    handover_band: float | None,
     xcom: np.ndarray | None = None,
     beta_tilde_dot: np.ndarray | None = None,
 ) -> np.ndarray:
     """One step of the transition table, elementwise over instances.
 
-    ``dwell`` is how long [s] each instance has been in its present case
-    (None: long enough for any dwell). Case 2 is left only after
-    ``s.dwell_case2`` in it, Case 3 for Case 2 only after ``s.dwell_case3``.
-    ``xcom`` is the extrapolated centre of mass [m] that "COM" means in the
-    table when ``s.com_signal`` is "xcom" (None: com_x, a body at rest).
-    ``beta_tilde_dot`` [rad/s] is the torso's rate, for s.beta_rate_exit_case3
-    (None: the torso counts as at rest).
+    Parameters
+    ----------
+    case : (N,) array
+        The present case, 1, 2 or 3.
+    com_x : (N,) array
+        COM_x [m], the centre of mass's x relative to the log's axis.
+    beta_tilde : (N,) array
+        beta - beta0 [rad], the torso's deviation from its equilibrium angle.
+    s : SupervisorParams
+        The thresholds.
+    handover_band : float or None
+        |COM| [m] below which Case 2 may hand over (ControllerParams.com_handover_case3,
+        the capture filter's band); None: no such test.
+    xcom : (N,) array or None
+        The extrapolated centre of mass [m] that "COM" means in the table when
+        ``s.com_signal`` is "xcom"; None: com_x (a body at rest).
+    beta_tilde_dot : (N,) array or None
+        The torso's rate [rad/s], for ``s.beta_rate_exit_case3``; None: the torso counts as at rest.
+
+    Returns
+    -------
+    (N,) array
+        The case after this sample.
     """
     c, b = np.abs(com_x), np.abs(beta_tilde)
     out = c if s.com_signal == "com_x" or xcom is None else np.abs(xcom)
-    dwell = np.full(np.shape(case), np.inf) if dwell is None else np.asarray(dwell)
     everywhere = np.ones(np.shape(case), bool)
 
     def below(value: np.ndarray, threshold: float | None) -> np.ndarray:
@@ -55,26 +67,49 @@ def next_case(
     new[in1 & (out > s.com_enter_case2)] = 2  # falling beats a bent torso
     # Case 2 waits for the XCoM to be inside the band Case 3 holds, unless the torso is bent so far that
     # waiting (Case 2 folds it further) would carry it to the hip's range.
-    ready = below(out, s.com_handover_case3) | ~below(b, s.beta_handover_case3)
-    back = in2 & (c < s.com_exit_case2) & ready & (dwell >= s.dwell_case2 - 1e-9)
+    ready = below(out, handover_band) | ~below(b, s.beta_handover_case3)
+    back = in2 & (c < s.com_exit_case2) & ready
     # Each return asks what the hand-over that undoes it does not (else 1 <-> 2 or 2 <-> 3 chatter,
     # sample by sample): 2 -> 1 the signal inside the exit band too, 3 -> 2 COM_x outside it.
     new[back & torso_back & (out < s.com_exit_case2)] = 1
     new[back & ~torso_back] = 3
     new[in3 & torso_back & below(out, s.com_exit_case3)] = 1
-    new[in3 & (out > s.com_return_threshold) & (c >= s.com_exit_case2) & (dwell >= s.dwell_case3 - 1e-9)] = 2
+    new[in3 & (out > s.com_enter_case2) & (c >= s.com_exit_case2)] = 2
     return new
 
 
 class CaseSupervisor(BatchedSystem):
-    """Input ``state`` (the plant's, sampled); output ``case`` in {1, 2, 3} per instance."""
+    """Input ``state`` (the plant's, sampled); output ``case`` in {1, 2, 3} per instance.
 
-    def __init__(self, body: BodyParams, params: SupervisorParams, period: float, batch_size: int = 1):
+    Discrete state: the case, starting at 1, updated every ``period`` by next_case.
+
+    Parameters
+    ----------
+    body : BodyParams
+        The body, for COM_x and the XCoM's omega0 (design_models.paper_constants).
+    params : SupervisorParams
+        The thresholds.
+    period : float
+        The control period [s].
+    batch_size : int
+        Instances N.
+    handover_band : float or None
+        next_case's hand-over band [m] (ControllerParams.com_handover_case3); None: no such test.
+    """
+
+    def __init__(
+        self,
+        body: BodyParams,
+        params: SupervisorParams,
+        period: float,
+        batch_size: int = 1,
+        *,
+        handover_band: float | None,
+    ):
         super().__init__(batch_size)
         self.params = params
         self.declare_input("state", 6)
         self._case = self.DeclareDiscreteState(np.ones(self.batch_size))
-        self._dwell = self.DeclareDiscreteState(np.full(self.batch_size, np.inf))
         self.DeclareStateOutputPort("case", self._case)
 
         omega0 = paper_constants(body).omega0
@@ -84,11 +119,7 @@ class CaseSupervisor(BatchedSystem):
             com = dynamics.com(x[:, :3], x[:, 3:], body)
             xcom = com[:, 0] + com[:, 2] / omega0
             case = context.get_discrete_state(self._case).get_value()
-            dwell = context.get_discrete_state(self._dwell).get_value()
-            new = next_case(case, com[:, 0], x[:, 2] - body.beta0, params, dwell, xcom, x[:, 5])
+            new = next_case(case, com[:, 0], x[:, 2] - body.beta0, params, handover_band, xcom, x[:, 5])
             discrete_state.get_mutable_vector(self._case).SetFromVector(new)
-            discrete_state.get_mutable_vector(self._dwell).SetFromVector(
-                np.where(new == case, dwell + period, 0.0)
-            )
 
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, update)

@@ -90,16 +90,16 @@ def build_switched_controller(
 
     sample = add("sample", ZeroOrderHold(h, 6 * n))
     features = add("features", BodyFeatures(body, n))
-    supervisor = add("supervisor", CaseSupervisor(body, params.supervisor, h, n))
+    supervisor = add(
+        "supervisor", CaseSupervisor(body, params.supervisor, h, n, handover_band=params.com_handover_case3)
+    )
     hip_pd = add("case1_hip_pd", HipPD(params.case1.hip_kp, params.case1.hip_kd, tau2_eq, n))
     case1 = add("case1_lqr", Case1Planner(gains.case1, n))
     nl1 = add(
         "case1_contact_to_theta",
         ContactToFootAngle(body.r, params.theta_des_limit, params.literal_asin_sign, n),
     )
-    case2 = add(
-        "case2_lqr", Case2Planner(gains.case2, gains.case2_closed_loop, params.case2.preview, tau2_eq, n)
-    )
+    case2 = add("case2_lqr", Case2Planner(gains.case2, tau2_eq, n))
     nl2 = add("case2_com_to_theta", ComToFootAngle(body.r, params.case2.c2, params.theta_des_limit, n))
     case3 = add("case3_lqr", Case3Planner(gains.case3, tau2_eq, n))
     nl3 = add(
@@ -107,9 +107,7 @@ def build_switched_controller(
         ContactToFootAngle(body.r, params.theta_des_limit, params.literal_asin_sign, n),
     )
     selector = add("selector", CaseSelector(n))
-    limited = params.ankle_range_margin is not None
-    hold = limited and params.ankle_hold_when_limited
-    pid = add("ankle_pid", AnklePID(params.ankle, tau1_eq, h, params.torque_limits, n, hold_input=hold))
+    pid = add("ankle_pid", AnklePID(params.ankle, tau1_eq, h, params.torque_limits, n))
     torques = add(
         "joint_torques", JointTorques(params.torque_limits, n, period=h, tau_eq=np.array([tau1_eq, tau2_eq]))
     )
@@ -130,18 +128,18 @@ def build_switched_controller(
     c(nl2.GetOutputPort("theta_des"), selector.GetInputPort("theta_des_case2"))
     c(nl3.GetOutputPort("theta_des"), selector.GetInputPort("theta_des_case3"))
     theta_des = selector.GetOutputPort("theta_des")
-    if limited:
+    if params.ankle_range_margin is not None:
         bound = add("ankle_range", FootAngleLimits(params.joint_ranges, params.ankle_range_margin, n))
         c(selector.GetOutputPort("theta_des"), bound.GetInputPort("theta_des"))
         c(sample.get_output_port(), bound.GetInputPort("state"))
         theta_des = bound.GetOutputPort("theta_des")
-        if hold:
-            c(bound.GetOutputPort("limited"), pid.GetInputPort("hold"))
     c(theta_des, pid.GetInputPort("theta_des"))
     tau1, tau2 = pid.GetOutputPort("tau1"), selector.GetOutputPort("tau2")
     if params.capture.enabled:
         omega0 = paper_constants(body).omega0  # the supervisor's
-        capture = add("case3_capture", CaptureFilter(body, params.capture, omega0, n))
+        capture = add(
+            "case3_capture", CaptureFilter(body, params.capture, omega0, params.capture_max_xcom, n)
+        )
         c(tau1, capture.GetInputPort("tau1"))
         c(tau2, capture.GetInputPort("tau2"))
         c(sample.get_output_port(), capture.GetInputPort("state"))
