@@ -15,9 +15,11 @@ import pandas as pd
 from logbalance.plants.validity import ValidityLimits
 from logbalance.reports import statistics as st
 from logbalance.reports import verdict as vd
-from logbalance.reports.document import Doc
+from logbalance.reports.document import Doc, num, rate_text
+from logbalance.reports.sensitivity import criterion_sensitivity
 from logbalance.reports.study_rows import NOT_IN_STUDY, Parts, lacks
 from logbalance.results.study_files import lookup
+from logbalance.systems.loop.stabilization import STABILIZATION_COLUMNS, StabilizationCriterion
 
 #: The stabilization criterion's keys in the manifest's resolved spec, with their unit and what the
 #: simulator takes for None (the supervisor's band of the same quantity).
@@ -65,8 +67,8 @@ def criterion_section(doc: Doc, parts: Parts, manifest: dict[str, Any]) -> None:
         "written): not fallen over the horizon, in Case 1 at the end, |COM_x| within the COM band and "
         "|beta - beta0| within the beta band over the final window, and converging (|COM_x| over the "
         "window's later half below its maximum over the earlier half, or below the settled bound). "
-        "The rates' dependence on the bands is a study of its own: a sweep over `stabilization.com_band` "
-        "or `stabilization.beta_band` gives each band's rate from the simulator's verdict."
+        "Below the criterion, the same rule (`systems.loop.stabilization.stabilized`) re-applied to the "
+        "recorded window columns at other COM bands."
     )
     values = [
         [f"stabilization.{key}", _criterion_value(manifest, parts.rows, key, unit, fallback)]
@@ -76,6 +78,39 @@ def criterion_section(doc: Doc, parts: Parts, manifest: dict[str, Any]) -> None:
         doc.para(f"{NOT_IN_STUDY}: the manifest has no resolved `stabilization` table")
         return
     doc.table(["criterion", "this study"], values)
+    _sensitivity_table(doc, parts, manifest)
+
+
+def _float_or(value: Any, default: float | None) -> float | None:
+    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else default
+
+
+def _sensitivity_table(doc: Doc, parts: Parts, manifest: dict[str, Any]) -> None:
+    """The stabilized rate with the simulator's rule re-applied at other COM bands (paper's criterion)."""
+    if lacks(doc, parts.rows, STABILIZATION_COLUMNS):
+        return
+    beta = _float_or(lookup(manifest, "stabilization.beta_band"), None)
+    if beta is None:
+        beta = _float_or(lookup(manifest, "controller.supervisor.beta_enter_case3"), None)
+    settled = _float_or(lookup(manifest, "stabilization.settled"), StabilizationCriterion.settled)
+    table = criterion_sensitivity(parts.rows, beta_band=beta, settled=settled)
+    beta_text = f"|beta - beta0| <= {beta:g} rad as run" if beta is not None else "no beta band"
+    doc.para(
+        f"Sensitivity: the rule re-applied at each COM band ({beta_text}; settled {settled * 1000:g} mm); "
+        "the re-applied rows are the paper's criterion, no contact or torque limit checked."
+    )
+    rows = [
+        [
+            r.criterion,
+            rate_text(st.Proportion(int(r.stabilized), int(r.n), r.rate, r.rate_low, r.rate_high)),
+            f"{num(r.tau1_median, '.0f')} / {num(r.tau1_q, '.0f')}",
+            f"{num(r.tau2_median, '.0f')} / {num(r.tau2_q, '.0f')}",
+        ]
+        for r in table.itertuples()
+    ]
+    doc.table(
+        ["criterion", "stabilized", "peak tau1 median / 95 % [N m]", "peak tau2 median / 95 % [N m]"], rows
+    )
 
 
 def _friction(parts: Parts, manifest: dict[str, Any]) -> tuple[float | pd.Series, str]:

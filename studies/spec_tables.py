@@ -18,7 +18,8 @@ from logbalance.plants.validity import ValidityLimits
 from logbalance.studies.kinds import KIND_NAMES
 from logbalance.studies.scenarios import InitialCondition, KickProtocol
 from logbalance.systems.loop.fall_monitor import FallCriteria
-from logbalance.systems.loop.simulation import BatchSimulator, IntegratorParams, StabilizationCriterion
+from logbalance.systems.loop.simulation import BatchSimulator, IntegratorParams
+from logbalance.systems.loop.stabilization import StabilizationCriterion
 from logbalance.systems.muscle_controller.muscle_controller_params import MuscleControl
 from logbalance.systems.torque_controller.controller_params import ControllerParams
 

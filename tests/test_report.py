@@ -224,7 +224,8 @@ def study_dir(tmp_path_factory):
         kick_schedule,
         stack_kicks,
     )
-    from logbalance.systems.loop.simulation import BatchSimulator, StabilizationCriterion
+    from logbalance.systems.loop.simulation import BatchSimulator
+    from logbalance.systems.loop.stabilization import StabilizationCriterion
 
     directory = tmp_path_factory.mktemp("study")
     horizon, criterion = 1.0, StabilizationCriterion(window=0.5)
@@ -768,6 +769,9 @@ def test_recoverable_ranges_are_one_per_limit_set_and_mu():
 def test_report_reads_the_stabilized_column_as_written_and_names_the_criterion_run(tmp_path):
     # Every run's raw window columns are far outside any band; the simulator's column says 3 of 4 stabilized.
     table = _kicked(4, stabilized=[True, True, True, False], window_max_com_x=[0.5] * 4)
+    table = table.assign(
+        fallen=False, final_case=1, window_max_beta_tilde=0.1, early_max_com_x=0.5, late_max_com_x=0.4
+    )
     manifest = {
         "resolved": {
             "stabilization": {"window": 1.0, "com_band": None, "beta_band": 0.2, "settled": 0.001},
@@ -779,7 +783,10 @@ def test_report_reads_the_stabilized_column_as_written_and_names_the_criterion_r
     section = md[md.index("## The stabilization criterion") : md.index("## Where the model")]
     assert "| stabilization.com_band | 0.02 m (None: the supervisor's com_enter_case2) |" in section
     assert "| stabilization.beta_band | 0.2 rad |" in section and "| stabilization.window | 1 s |" in section
-    assert "re-applied" not in md and "Sensitivity" not in md
+    # The sensitivity table re-applies the rule at other bands beside the column as run: the raw
+    # windows (0.5 m) fail every band, the column as written counts 3.
+    assert "| as run (stabilized column) | 3 of 4" in section
+    assert "| \\|COM_x\\| <= 5 cm, any | 0 of 4" in section
     bare = write_report(_write(tmp_path / "t", table)).markdown.read_text()
     assert "not in this study: the manifest has no resolved `stabilization` table" in bare
 

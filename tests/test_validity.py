@@ -9,7 +9,8 @@ from logbalance.plants import BodyParams, dynamics, equilibrium
 from logbalance.plants import validity as vl
 from logbalance.plants.human_limits import HUMAN, JointRanges
 from logbalance.plants.initial_conditions import rigid_lean
-from logbalance.systems.loop.simulation import BatchSimulator, StabilizationCriterion
+from logbalance.systems.loop.simulation import BatchSimulator
+from logbalance.systems.loop.stabilization import StabilizationCriterion
 from logbalance.systems.torque_controller.controller_params import ContactFilterParams, ControllerParams
 
 P = BodyParams()

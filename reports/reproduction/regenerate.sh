@@ -33,4 +33,6 @@ run paper_ic_sweep_mu --recoverable "$here/recoverable_set" --recoverable "$here
 run paper_kicks_mu
 run muscle_case1 --recoverable "$here/recoverable_set_muscles"
 run muscle_kicks
-python -m logbalance.reports.muscle_figure --com-x 0.01 --out "$here/muscle_case1/figures"
+python -m logbalance.studies.muscle_comparison --com-x 0.01 --out "$here/muscle_case1/figures"
+python -m logbalance.reports.muscle_figure "$here/muscle_case1/figures/muscle.parquet" \
+    "$here/muscle_case1/figures/torque.parquet" --out "$here/muscle_case1/figures/muscle_figure"

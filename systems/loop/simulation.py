@@ -21,7 +21,7 @@ from logbalance.plants import dynamics
 from logbalance.plants import validity as vl
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import COM_NAMES, CONTACT_NAMES, STATE_NAMES
-from logbalance.plants.validation import check_choice, check_fields
+from logbalance.plants.validation import check_choice
 from logbalance.systems.loop.closed_loop import build_closed_loop
 from logbalance.systems.loop.fall_monitor import (
     FALL_REASONS,
@@ -31,6 +31,7 @@ from logbalance.systems.loop.fall_monitor import (
     FallCriteria,
     M,
 )
+from logbalance.systems.loop.stabilization import StabilizationCriterion, stabilized
 from logbalance.systems.muscle_controller.muscle_controller_params import MuscleControl
 from logbalance.systems.torque_controller.controller_params import ControllerParams
 
@@ -79,38 +80,6 @@ class IntegratorParams:
             raise ValueError(
                 f"IntegratorParams.steps_per_period = {self.steps_per_period!r}: must be an int >= 1"
             )
-
-
-@dataclass(frozen=True)
-class StabilizationCriterion:
-    """When a run that did not fall counts as stabilized.
-
-    Stabilized: not fallen over the horizon, in Case 1 at the end, inside the
-    band |COM_x| <= com_band, |beta_tilde| <= beta_band over the whole final
-    window, and converging: over the window's later half |COM_x| stays below
-    its maximum over the earlier half, or below ``settled`` (a bounded limit
-    cycle inside the band is not stabilized).
-
-    Attributes
-    ----------
-    window : float
-        The final window's length [s], > 0.
-    com_band : float or None
-        Bound on |COM_x| over the window [m], > 0; None: the supervisor's com_enter_case2.
-    beta_band : float or None
-        Bound on |beta_tilde| over the window [rad], > 0; None: the supervisor's beta_enter_case3.
-    settled : float
-        |COM_x| [m], > 0, that counts as at rest.
-    """
-
-    window: float = 1.0
-    com_band: float | None = None
-    beta_band: float | None = None
-    settled: float = 1e-3
-
-    def __post_init__(self) -> None:
-        check_fields(self, "window", "settled")
-        check_fields(self, "com_band", "beta_band", optional=True)
 
 
 @dataclass
@@ -314,13 +283,7 @@ class BatchSimulator:
         for j, name in enumerate(STATE_NAMES):
             table[f"final_{name}"] = final[:, j]
         table["final_COM_x"] = dynamics.com(final[:, :3], final[:, 3:], self.body)[:, 0]
-        table["stabilized"] = (
-            ~table["fallen"]
-            & (table["final_case"] == 1)
-            & (table["window_max_com_x"] <= com_band)
-            & (table["window_max_beta_tilde"] <= beta_band)
-            & ((table["late_max_com_x"] < table["early_max_com_x"]) | (table["late_max_com_x"] <= s.settled))
-        )
+        table["stabilized"] = stabilized(table, com_band=com_band, beta_band=beta_band, settled=s.settled)
         table["valid"] = vl.is_valid(table[list(vl.MARGIN_COLUMNS)].to_numpy(float))
         table["first_violation"], table["first_violation_time"] = vl.first_violation(first_times)
         table["success"] = vl.is_success(table["stabilized"], table["valid"])
