@@ -5,15 +5,29 @@ arguments and checks them, so ``logbalance --help`` stays fast (no Drake
 import). Bad input (a ``UsageError`` here, or any
 ``plants.validation.InputError`` from the spec, the study directory or the
 report) is printed as one line with exit status 2, before anything is
-written; any other exception is a bug and keeps its traceback.
+written; any other exception is a bug and keeps its traceback. ``logbalance``
+without a verb prints its usage and exits 2.
+
+``logbalance run SPEC`` takes a TOML file, or the name of a study packaged
+with logbalance (``logbalance run quickstart --out DIR``: the
+``studies/*.toml`` installed with the package, found by importlib.resources).
+
+``logbalance run`` ends the same way on Ctrl-C and on SIGTERM (exit status
+130 and 143, 128 + the signal's number): SIGTERM is raised in the main
+thread as ``Terminated``, a ``KeyboardInterrupt``, so finished chunks are
+kept, the workers stopped and the manifest marked interrupted, and one line
+says how to resume.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 import logbalance
@@ -21,6 +35,32 @@ import logbalance
 
 class UsageError(Exception):
     """Bad input on the command line: printed as one line, exit status 2, no traceback."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread: a terminated run ends as an interrupted one does."""
+
+
+@contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Within the block, SIGTERM raises ``Terminated`` (once; a second SIGTERM ends the process at once).
+
+    The handler before is restored after. Outside the main thread, where no
+    handler can be set, SIGTERM keeps its handler.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def terminate(signum: int, frame: object) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        raise Terminated()
+
+    before = signal.signal(signal.SIGTERM, terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, before)
 
 
 def check_output_dir(option: str, out: str) -> Path:
@@ -52,6 +92,45 @@ def check_output_dir(option: str, out: str) -> Path:
             raise UsageError(f"{option} {out}: {where}")
         return path
     return path
+
+
+def packaged_studies() -> dict[str, Path]:
+    """The study specs installed with the package (``logbalance.studies``' ``*.toml``), by name.
+
+    A name is the file's stem (``quickstart`` for ``quickstart.toml``).
+    """
+    from importlib.resources import files
+
+    folder = files("logbalance.studies")
+    return {
+        Path(entry.name).stem: Path(str(entry))
+        for entry in sorted(folder.iterdir(), key=lambda e: e.name)
+        if entry.name.endswith(".toml")
+    }
+
+
+def resolve_spec(given: str) -> Path:
+    """The spec file ``given`` names: a path that exists, else a packaged study's name (.toml optional).
+
+    A UsageError in one line, listing the packaged names, if it is neither. An
+    existing path is returned as it is, so that the spec's reader says what is
+    wrong with it (a directory, unreadable).
+
+    Parameters
+    ----------
+    given : str
+        SPEC as typed on the command line.
+    """
+    path = Path(given)
+    if path.exists():
+        return path
+    packaged = packaged_studies()
+    name = path.stem if path.suffix == ".toml" and path.parent == Path(".") else given
+    if name in packaged:
+        return packaged[name]
+    raise UsageError(
+        f"{given}: neither a spec file nor a packaged study; the packaged studies: {', '.join(packaged)}"
+    )
 
 
 def _check_count(option: str, value: int | None, least: int) -> None:
@@ -115,9 +194,16 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
     if not Path(args.file).is_file():
         raise UsageError(f"{args.file}: no such MCAP log")
+    if args.sto is not None:
+        check_output_dir("--sto", args.sto)
     out = Path(args.out or Path(args.file).with_suffix(".png"))
     replay(args.file, out, scenario=args.scenario)
     print(f"wrote {out}")
+    if args.sto is not None:
+        from logbalance.results.opensim_sto import export_log
+
+        written = export_log(args.file, args.sto, scenario=args.scenario)
+        print(f"wrote {len(written)} OpenSim .sto file{'s' if len(written) != 1 else ''} into {args.sto}")
     return 0
 
 
@@ -137,27 +223,32 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.executor != "local":
         raise UsageError("--workers sets the local executor's processes; a Dask cluster has its own")
     # The spec is refused before any worker starts.
-    spec = load_spec(args.spec, chunk_size=args.chunk_size, allow_large=args.allow_large)
+    spec = load_spec(resolve_spec(args.spec), chunk_size=args.chunk_size, allow_large=args.allow_large)
     if args.record and spec.settings.kind != "simulation":
         raise UsageError(
             f'--record logs simulated trajectories; a kind = "{spec.settings.kind}" study simulates none '
             "(its solves are in DIR/solves.parquet)"
         )
-    if args.executor == "dask":
-        executor = DaskExecutor(args.scheduler)
-    elif args.executor == "serial":
-        executor = SerialExecutor()
-    else:
-        executor = LocalExecutor(args.workers)
     try:
-        with executor:
-            outcome = run_study(spec, args.out, executor=executor, force=args.force, progress=not args.quiet)
-    except KeyboardInterrupt:
+        with sigterm_as_interrupt():
+            if args.executor == "dask":
+                executor = DaskExecutor(args.scheduler)
+            elif args.executor == "serial":
+                executor = SerialExecutor()
+            else:
+                executor = LocalExecutor(args.workers)
+            with executor:
+                outcome = run_study(
+                    spec, args.out, executor=executor, force=args.force, progress=not args.quiet
+                )
+    except KeyboardInterrupt as stop:
+        terminated = isinstance(stop, Terminated)
         print(
-            f"logbalance run: interrupted; finished chunks are kept in {args.out}: rerun to resume",
+            f"logbalance run: {'terminated (SIGTERM)' if terminated else 'interrupted'}; "
+            f"finished chunks are kept in {args.out}: rerun to resume",
             file=sys.stderr,
         )
-        return 130
+        return 128 + (signal.SIGTERM if terminated else signal.SIGINT)  # 143 or 130, the shell's convention
     print(outcome.summary())
     if args.record:
         from logbalance.studies.recording import record_outcomes
@@ -176,7 +267,10 @@ def _add_run_parser(sub: argparse._SubParsersAction) -> None:
         "DIR/manifest.json. Rerunning on the same DIR resumes, skipping finished chunks.",
     )
     run.add_argument(
-        "spec", metavar="SPEC", help="the study spec, a TOML file (e.g. studies/quickstart.toml)"
+        "spec",
+        metavar="SPEC",
+        help="the study spec: a TOML file (e.g. studies/quickstart.toml) or a packaged study's name "
+        "(e.g. quickstart)",
     )
     run.add_argument("--out", required=True, metavar="DIR", help="output directory (created if missing)")
     run.add_argument("--chunk-size", type=int, metavar="N", help="scenarios per chunk (default: the spec's)")
@@ -238,6 +332,12 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("file", metavar="FILE.mcap")
     replay.add_argument("--scenario", type=int, help="scenario id (default: the first in the log)")
     replay.add_argument("--out", metavar="FILE.png", help="output figure (default: FILE.png)")
+    replay.add_argument(
+        "--sto",
+        metavar="DIR",
+        help="also write DIR/scenario_ID.sto (OpenSim Storage, angles in degrees) for every scenario "
+        "of the log, or for --scenario's alone",
+    )
     replay.set_defaults(func=_cmd_replay)
     return parser
 
@@ -253,8 +353,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
-        parser.print_help()
-        return 0
+        parser.print_usage(sys.stderr)
+        print("logbalance: error: name a verb (logbalance --help describes them)", file=sys.stderr)
+        return 2
     from logbalance.plants.validation import InputError  # here, not above: it imports Drake
 
     try:

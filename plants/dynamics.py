@@ -39,6 +39,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from logbalance.plants import dynamics_float
 from logbalance.plants import rolling_contact as rc
 from logbalance.plants.body_params import BodyParams
 
@@ -271,8 +272,29 @@ def solve_symmetric3(m: Any, b: Any) -> Any:
     )
 
 
+def uses_float_path(*arrays: Any) -> bool:
+    """Whether the fused float path (``plants.dynamics_float``) serves these arguments.
+
+    It does for float64 ndarrays whose first argument, q, is a batch (N, 3);
+    single instances, AutoDiffXd and Expression take the generic path.
+
+    Parameters
+    ----------
+    arrays : array-like
+        The arguments of the function, q first.
+    """
+    q = arrays[0]
+    return (
+        isinstance(q, np.ndarray)
+        and q.ndim == 2
+        and all(isinstance(a, np.ndarray) and a.dtype == np.float64 for a in arrays)
+    )
+
+
 def forward_dynamics(q: Any, v: Any, tau: Any, hip_force: Any, p: BodyParams) -> Any:
     """q'' [rad/s^2] from Eq. (1): M^-1 (B tau + J1^T F_hip - c - g).
+
+    Float batches take the fused path (bit for bit the same numbers).
 
     Parameters
     ----------
@@ -287,6 +309,16 @@ def forward_dynamics(q: Any, v: Any, tau: Any, hip_force: Any, p: BodyParams) ->
     p : BodyParams
         The body.
     """
+    if uses_float_path(q, v, tau, hip_force):
+        return dynamics_float.forward_dynamics(q, v, tau, hip_force, p)
+    return generic_forward_dynamics(q, v, tau, hip_force, p)
+
+
+def generic_forward_dynamics(q: Any, v: Any, tau: Any, hip_force: Any, p: BodyParams) -> Any:
+    """``forward_dynamics`` for any scalar type (float, AutoDiffXd, Expression).
+
+    q, v, tau, hip_force and p as there.
+    """
     rhs = generalized_force(q, tau, hip_force, p) - bias(q, v, p)
     return solve_symmetric3(mass_matrix(q, p), rhs)
 
@@ -296,6 +328,7 @@ def affine_in_torques(q: Any, v: Any, p: BodyParams) -> tuple[Any, Any, Any]:
 
     a0 = M^-1 (-c - g) [rad/s^2]; a_k = M^-1 B e_k [rad/(s^2 N m)]. For the
     torque filters, which need q'' as a function of the torques they choose.
+    Float batches take the fused path (bit for bit the same numbers).
 
     Parameters
     ----------
@@ -306,6 +339,13 @@ def affine_in_torques(q: Any, v: Any, p: BodyParams) -> tuple[Any, Any, Any]:
     p : BodyParams
         The body.
     """
+    if uses_float_path(q, v):
+        return dynamics_float.affine_in_torques(q, v, p)
+    return generic_affine_in_torques(q, v, p)
+
+
+def generic_affine_in_torques(q: Any, v: Any, p: BodyParams) -> tuple[Any, Any, Any]:
+    """``affine_in_torques`` for any scalar type (float, AutoDiffXd, Expression); q, v and p as there."""
     m = mass_matrix(q, p)
     shape = np.shape(q)[:-1] + (2,)
     no_force = np.zeros(shape)
@@ -341,6 +381,8 @@ def contact_force(q: Any, v: Any, vdot: Any, hip_force: Any, p: BodyParams) -> V
 def contact_outputs(q: Any, v: Any, tau: Any, hip_force: Any, p: BodyParams) -> Any:
     """[F_n, F_t, friction demand, contact position on the foot] [N, N, 1, m], shape (..., 4).
 
+    Float batches take the fused path (bit for bit the same numbers).
+
     Parameters
     ----------
     q : array (..., 3)
@@ -354,8 +396,18 @@ def contact_outputs(q: Any, v: Any, tau: Any, hip_force: Any, p: BodyParams) -> 
     p : BodyParams
         The body.
     """
+    if uses_float_path(q, v, tau, hip_force):
+        return dynamics_float.contact_outputs(q, v, tau, hip_force, p)
+    return generic_contact_outputs(q, v, tau, hip_force, p)
+
+
+def generic_contact_outputs(q: Any, v: Any, tau: Any, hip_force: Any, p: BodyParams) -> Any:
+    """``contact_outputs`` for any scalar type (float, AutoDiffXd, Expression).
+
+    q, v, tau, hip_force and p as there.
+    """
     theta = q[..., 0]
-    vdot = forward_dynamics(q, v, tau, hip_force, p)
+    vdot = generic_forward_dynamics(q, v, tau, hip_force, p)
     f_n, f_t = rc.split_contact_force(contact_force(q, v, vdot, hip_force, p), theta)
     return _stack([f_n, f_t, rc.friction_demand(f_n, f_t), rc.contact_distance(theta, p)])
 

@@ -86,15 +86,21 @@ def HumanOnLog_(T):
             self._hip = self.DeclareVectorInputPort("hip_force", 2 * n)
             self._frozen = self.DeclareVectorInputPort("frozen", n)
             xc = {self.xc_ticket()}
-            self.DeclareVectorOutputPort("state", NUM_STATES * n, self._calc_state, prerequisites_of_calc=xc)
-            self.DeclareVectorOutputPort("com", 4 * n, self._calc_com, prerequisites_of_calc=xc)
-            self.DeclareVectorOutputPort(
+            self._state_out = self.DeclareVectorOutputPort(
+                "state", NUM_STATES * n, self._calc_state, prerequisites_of_calc=xc
+            )
+            self._com_out = self.DeclareVectorOutputPort(
+                "com", 4 * n, self._calc_com, prerequisites_of_calc=xc
+            )
+            self._contact_out = self.DeclareVectorOutputPort(
                 "contact",
                 4 * n,
                 self._calc_contact,
                 prerequisites_of_calc={self.xc_ticket(), self._tau.ticket(), self._hip.ticket()},
             )
-            self.DeclareVectorOutputPort("positions", 8 * n, self._calc_positions, prerequisites_of_calc=xc)
+            self._positions_out = self.DeclareVectorOutputPort(
+                "positions", 8 * n, self._calc_positions, prerequisites_of_calc=xc
+            )
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.params, other.batch_size, converter=converter)
@@ -166,6 +172,25 @@ def HumanOnLog_(T):
         def get_frozen_input_port(self):
             """The ``frozen`` input port: 1 per instance whose state is held."""
             return self._frozen
+
+        def get_state_output_port(self):
+            """The ``state`` output port: [theta, alpha, beta, *_dot] [rad, rad/s] per instance."""
+            return self._state_out
+
+        def get_com_output_port(self):
+            """The ``com`` output port: [COM_x, COM_y, COM_x_dot, COM_y_dot] [m, m/s] per instance.
+
+            In the paper's plane: x forward, y up, the log's axis at the origin.
+            """
+            return self._com_out
+
+        def get_contact_output_port(self):
+            """The ``contact`` output port: [F_n, F_t, |F_t|/F_n, s_contact] [N, N, 1, m] per instance."""
+            return self._contact_out
+
+        def get_positions_output_port(self):
+            """The ``positions`` output port: ankle, hip, head, contact [x, y] [m] per instance."""
+            return self._positions_out
 
     return Impl
 

@@ -1,13 +1,21 @@
-"""Assembling a study's chunk files into its tables: results.parquet, the side tables, one trajectory log."""
+"""Assembling a study's chunk files into its tables: results.parquet, the side tables, one trajectory log.
+
+Reading comes first (``read_study``) and never raises on a damaged chunk:
+a chunk file, side-table chunk or trajectory log that cannot be read is
+returned as damaged, with why, for the runner to run again. Only a study
+read whole is written (``write_study``).
+"""
 
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
+import pyarrow as pa
 
 from logbalance.plants.body_params import BodyParams
 from logbalance.results.atomic import atomic_output
@@ -24,21 +32,49 @@ from logbalance.results.study_files import (
     trajectory_chunk_path,
 )
 
+#: What reading a damaged file raises (``mcap_log.TrajectoryLogError`` is a ValueError).
+READ_ERRORS = (OSError, ValueError, pa.ArrowException)
 
-def assemble(out: Path, plan: Sequence[PlannedChunk]) -> pd.DataFrame:
-    """All chunks' rows in one table sorted by scenario, in the results' dtypes (``schema.conform``).
+
+@dataclass
+class Assembled:
+    """A study's tables read from its chunk files, or the chunks that could not be read.
+
+    Attributes
+    ----------
+    results : DataFrame or None
+        Every chunk's rows (``assemble``); None if a chunk is damaged.
+    tables : dict of str to DataFrame
+        Each side table, its chunks concatenated in chunk order.
+    trajectories : list of DataFrame
+        Every recorded trajectory, sorted by scenario (``read_mcap``'s frames).
+    damaged : dict of int to str
+        Chunk index -> why it could not be read, one line; empty if the study was read whole.
+    """
+
+    results: pd.DataFrame | None = None
+    tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+    trajectories: list[pd.DataFrame] = field(default_factory=list)
+    damaged: dict[int, str] = field(default_factory=dict)
+
+
+def _why(err: BaseException) -> str:
+    """A read error in one line: "unreadable (Type: first line)"."""
+    text = str(err).strip().splitlines()
+    return f"unreadable ({type(err).__name__}: {text[0] if text else ''})"
+
+
+def assemble(frames: Sequence[pd.DataFrame]) -> pd.DataFrame:
+    """The chunks' rows in one table sorted by scenario, in the results' dtypes (``schema.conform``).
 
     A chunk with rows that ran sets the dtypes of the columns an all-error
     chunk leaves empty; the columns are the widest chunk's, then any others.
 
     Parameters
     ----------
-    out : Path
-        The study directory.
-    plan : sequence of PlannedChunk
-        Every chunk of the study; each must have its file.
+    frames : sequence of DataFrame
+        Every chunk's rows, in chunk order (at least one).
     """
-    frames = [pd.read_parquet(chunk_path(out, c.index)) for c in plan]
     widest = max(frames, key=lambda f: len(f.columns))
     columns = list(widest.columns)
     for f in frames:
@@ -54,47 +90,48 @@ def assemble(out: Path, plan: Sequence[PlannedChunk]) -> pd.DataFrame:
     return conform(table.sort_values(SCENARIO, kind="stable").reset_index(drop=True))
 
 
-def write_results(out: Path, table: pd.DataFrame) -> Path:
-    """Write the assembled ``table`` to DIR/results.parquet, atomically.
-
-    Parameters
-    ----------
-    out : Path
-        The study directory.
-    table : DataFrame
-        From ``assemble``.
-    """
-    path = out / RESULTS
-    with atomic_output(path) as tmp:
-        table.to_parquet(tmp, index=False)
-    return path
-
-
-def assemble_tables(out: Path, plan: Sequence[PlannedChunk]) -> list[Path]:
-    """Each side table's chunk files, concatenated in chunk order into DIR/<name>.parquet.
+def read_study(
+    out: Path, plan: Sequence[PlannedChunk], records: Mapping[int, Mapping[str, Any]]
+) -> Assembled:
+    """Read every chunk's rows, side tables and trajectories; the unreadable chunks as ``damaged``.
 
     Parameters
     ----------
     out : Path
         The study directory.
     plan : sequence of PlannedChunk
-        Every chunk of the study.
+        Every chunk of the study; each must have its file.
+    records : mapping of int to dict
+        Each chunk's record (``results.chunks``), by index.
     """
-    written = []
-    for folder in sorted(p for p in (out / CHUNKS).glob("*") if p.is_dir()):
-        files = [folder / chunk_name(c.index) for c in plan]
-        frames = [pd.read_parquet(f) for f in files if f.exists()]
-        frames = [f for f in frames if len(f)]
-        table = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
-        path = side_table_path(out, folder.name)
-        with atomic_output(path) as tmp:
-            table.to_parquet(tmp, index=False)
-        written.append(path)
-    return written
+    found = Assembled()
+    frames = []
+    folders = sorted(p for p in (out / CHUNKS).glob("*") if p.is_dir())
+    side: dict[str, list[pd.DataFrame]] = {folder.name: [] for folder in folders}
+    trajectories = []
+    for chunk in plan:
+        try:
+            frames.append(pd.read_parquet(chunk_path(out, chunk.index)))
+            for folder in folders:
+                path = folder / chunk_name(chunk.index)
+                if path.exists():
+                    side[folder.name].append(pd.read_parquet(path))
+            if records[chunk.index].get("trajectories"):
+                trajectories += read_mcap(trajectory_chunk_path(out, chunk.index))
+        except READ_ERRORS as err:
+            found.damaged[chunk.index] = _why(err)
+    if found.damaged:
+        return found
+    found.results = assemble(frames)
+    for name, parts in side.items():
+        parts = [f for f in parts if len(f)]
+        found.tables[name] = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
+    found.trajectories = sorted(trajectories, key=lambda f: f.attrs["scenario"])
+    return found
 
 
-def merge_trajectories(out: Path, records: Sequence[dict[str, Any] | None]) -> Path | None:
-    """Gather the chunks' trajectory logs into DIR/trajectories.mcap, sorted by scenario.
+def write_study(out: Path, study: Assembled) -> list[Path]:
+    """Write DIR/results.parquet, DIR/<table>.parquet and DIR/trajectories.mcap from ``study``, atomically.
 
     One log holds one body (its scene draws it), so a study that records
     trajectories of several bodies keeps them in DIR/trajectories/ only.
@@ -103,20 +140,24 @@ def merge_trajectories(out: Path, records: Sequence[dict[str, Any] | None]) -> P
     ----------
     out : Path
         The study directory.
-    records : sequence of dict
-        The chunks' records (``results.chunks``); None for a chunk without one.
+    study : Assembled
+        From ``read_study``, with nothing damaged.
 
     Returns
     -------
-    Path or None
-        The log, or None if no chunk recorded trajectories (or they hold several bodies).
+    list of Path
+        The files written.
     """
-    paths = [trajectory_chunk_path(out, r["index"]) for r in records if r and r["trajectories"]]
-    if not paths:
-        return None
-    frames = [frame for p in paths for frame in read_mcap(p)]
-    bodies = {json.dumps(f.attrs["body"], sort_keys=True) for f in frames}
-    if len(bodies) != 1:
-        return None
-    frames.sort(key=lambda f: f.attrs["scenario"])
-    return write_mcap(out / TRAJECTORIES, frames, BodyParams(**frames[0].attrs["body"]))
+    if study.results is None or study.damaged:
+        raise ValueError(f"{out}: chunks {sorted(study.damaged)} are damaged; the study cannot be written")
+    written = [out / RESULTS]
+    with atomic_output(written[0]) as tmp:
+        study.results.to_parquet(tmp, index=False)
+    for name, table in study.tables.items():
+        written.append(side_table_path(out, name))
+        with atomic_output(written[-1]) as tmp:
+            table.to_parquet(tmp, index=False)
+    frames = study.trajectories
+    if frames and len({json.dumps(f.attrs["body"], sort_keys=True) for f in frames}) == 1:
+        written.append(write_mcap(out / TRAJECTORIES, frames, BodyParams(**frames[0].attrs["body"])))
+    return written

@@ -4,7 +4,8 @@ A directory holds one study. ``open_directory`` creates it, or finds the
 manifest of the study it holds: the same study (same identity and chunk
 size) continues; another one, or chunks without a manifest, are refused with
 a ``StudyDirectoryError`` unless forced, and then only this harness's files
-are removed (``discard``).
+are removed (``discard``). A run holds the directory's lock
+(``results.lock``) before it opens the directory here.
 """
 
 from __future__ import annotations
@@ -44,8 +45,14 @@ def discard(out: Path) -> None:
         (out / name).unlink(missing_ok=True)
 
 
-def _refuse_non_directory(out: Path) -> None:
-    """A StudyDirectoryError if ``out`` (or a parent of it) is an existing file."""
+def refuse_non_directory(out: Path) -> None:
+    """A StudyDirectoryError if ``out`` (or a parent of it) is an existing file.
+
+    Parameters
+    ----------
+    out : Path
+        The study directory, there or not yet.
+    """
     for path in (out, *out.parents):
         if path.exists():
             if not path.is_dir():
@@ -73,7 +80,7 @@ def open_directory(out: Path, *, identity: str, chunk_size: int, force: bool) ->
     dict or None
         The manifest found (same study, same chunk size), or None for a fresh start.
     """
-    _refuse_non_directory(out)
+    refuse_non_directory(out)
     (out / CHUNKS).mkdir(parents=True, exist_ok=True)
     old = layout.read_manifest(out / MANIFEST)
     if old is not None:

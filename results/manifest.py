@@ -11,8 +11,10 @@ The layout (top-level keys, in the order written)::
     seed             int     the study's seed
     chunk_size       int     scenarios per chunk
     sessions         list    one object per run on the directory: id, started, finished,
-                             executor, workers, host, versions, git, chunks_run, wall_time [s]
-    status           str     "running" while a session works, "complete" after
+                             executor, workers, host, versions, git, chunks_run, wall_time [s],
+                             and for a session that failed: status, reason (one line)
+    status           str     "running" while a session works, "complete" after, "failed" or
+                             "interrupted" (Ctrl-C) if it ended without completing
     versions, git, host      the last session's (``results.provenance``)
     counts           object  the kind's outcome counts (on completion)
     chunks           list    every chunk's record (``results.chunks``), by index (on completion)
@@ -33,7 +35,18 @@ from logbalance.results.atomic import atomic_output
 FORMAT_VERSION = 1
 #: Key of the resolved spec.
 RESOLVED = "resolved"
-RUNNING, COMPLETE = "running", "complete"
+RUNNING, COMPLETE, FAILED, INTERRUPTED = "running", "complete", "failed", "interrupted"
+#: The keys a manifest holds from its creation on (``new_manifest``), with their JSON types.
+REQUIRED: dict[str, type | tuple[type, ...]] = {
+    "format_version": int,
+    "name": (str, type(None)),
+    "spec": dict,
+    RESOLVED: dict,
+    "identity": str,
+    "seed": int,
+    "chunk_size": int,
+    "sessions": list,
+}
 
 
 def new_manifest(
@@ -145,6 +158,24 @@ def complete(
     manifest["wall_time"] = sum(s.get("wall_time", 0.0) for s in manifest["sessions"])
 
 
+def end_session(manifest: dict[str, Any], session: dict[str, Any], *, status: str, reason: str) -> None:
+    """Mark ``manifest`` as left by a session that ended without completing.
+
+    Parameters
+    ----------
+    manifest : dict
+        The study's manifest, updated in place.
+    session : dict
+        The session that ends (one of the manifest's sessions).
+    status : str
+        FAILED or INTERRUPTED.
+    reason : str
+        Why, one line.
+    """
+    session.update(finished=provenance.now(), status=status, reason=reason)
+    manifest["status"] = status
+
+
 def write_manifest(path: Path, manifest: Mapping[str, Any]) -> None:
     """Write ``manifest`` to ``path`` as indented JSON, atomically.
 
@@ -170,10 +201,37 @@ def read_manifest(path: Path) -> dict[str, Any] | None:
     if not path.exists():
         return None
     try:
-        value = json.loads(path.read_text())
+        value = json.loads(path.read_bytes())
     except ValueError:
         return {}
     return value if isinstance(value, dict) else {}
+
+
+def damage(path: Path) -> str | None:
+    """Why the manifest at ``path`` is damaged (not JSON, not an object, a required key missing); else None.
+
+    None also if there is no file.
+
+    Parameters
+    ----------
+    path : Path
+        DIR/manifest.json.
+    """
+    if not path.exists():
+        return None
+    try:
+        value = json.loads(path.read_bytes())
+    except (OSError, ValueError) as err:  # UnicodeDecodeError is a ValueError
+        return f"not valid JSON: {str(err).splitlines()[0]}"
+    if not isinstance(value, dict):
+        return f"a JSON {type(value).__name__}, not an object"
+    missing = [k for k in REQUIRED if k not in value]
+    if missing:
+        return f"lacks the key{'s' if len(missing) > 1 else ''} {', '.join(missing)}"
+    wrong = [k for k, t in REQUIRED.items() if not isinstance(value[k], t) or isinstance(value[k], bool)]
+    if wrong:
+        return f"holds the wrong type at {', '.join(wrong)}"
+    return None
 
 
 def resolved_spec(manifest: Mapping[str, Any]) -> dict[str, Any]:

@@ -38,6 +38,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import struct
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -56,7 +57,9 @@ from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from google.protobuf.message import DecodeError
 from google.protobuf.timestamp_pb2 import Timestamp
+from mcap.exceptions import EndOfFile, InvalidMagic, McapError
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.writer import Writer
@@ -64,6 +67,7 @@ from mcap_protobuf.writer import Writer
 from logbalance.plants import geometry as scene
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import COM_NAMES, CONTACT_NAMES, STATE_NAMES
+from logbalance.plants.validation import InputError
 from logbalance.results.atomic import atomic_output
 from logbalance.systems.loop.simulation import TRAJECTORY_COLUMNS  # the producer owns the contract
 
@@ -85,6 +89,12 @@ SCENE_ENTITIES = ("log", "foot", "leg", "torso", "m0", "m1", "m2")
 METADATA_NAME = "logbalance"
 PROTO_PACKAGE = "logbalance"
 _TOPIC = re.compile(r"^/scenario_(\d+)/(\w+)$")
+#: What the mcap and protobuf readers raise on a file that is not a whole MCAP log.
+_READ_ERRORS = (McapError, DecodeError, struct.error, EOFError, KeyError, IndexError, TypeError, ValueError)
+
+
+class TrajectoryLogError(InputError):
+    """A file is not a readable trajectory log (not MCAP, truncated or corrupt); the message names it."""
 
 
 def _build_message_classes() -> dict[str, type]:
@@ -335,27 +345,24 @@ def read_mcap(path: str | os.PathLike) -> list[pd.DataFrame]:
         One per scenario, in the order written, columns in
         ``TRAJECTORY_COLUMNS`` order, with ``attrs["scenario"]`` (int) and
         ``attrs["body"]`` (dict of BodyParams fields).
+
+    Raises
+    ------
+    TrajectoryLogError
+        If the file is not an MCAP log written by ``write_mcap``, or is truncated or corrupt.
     """
-    fields: dict[int, dict[str, dict[int, Any]]] = {}
-    with open(path, "rb") as stream:
-        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-        meta = next((m.metadata for m in reader.iter_metadata() if m.name == METADATA_NAME), None)
-        if meta is None:
-            raise ValueError(f"{path}: no '{METADATA_NAME}' metadata record; not written by write_mcap")
-        for _, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
-            match = _TOPIC.match(channel.topic)
-            if match is None or match.group(2) == SCENE_CHANNEL:
-                continue
-            columns = fields.setdefault(int(match.group(1)), {})
-            for field in decoded.DESCRIPTOR.fields:
-                columns.setdefault(field.name, {})[message.sequence] = getattr(decoded, field.name)
-    body = json.loads(meta["body"])
+    try:
+        meta, fields = _read_messages(path)
+        body = json.loads(meta["body"])
+        scenarios = json.loads(meta["scenarios"])
+    except _READ_ERRORS as err:
+        raise TrajectoryLogError(f"{path}: not a readable trajectory log, {_describe(err)}") from None
     frames = []
-    for sid in json.loads(meta["scenarios"]):
+    for sid in scenarios:
         columns = fields.get(sid, {})
         lengths = {name: len(rows) for name, rows in columns.items()}
         if len(set(lengths.values())) > 1:
-            raise ValueError(f"{path}: scenario {sid} has channels of unequal length {lengths}")
+            raise TrajectoryLogError(f"{path}: scenario {sid} has channels of unequal length {lengths}")
         data = {
             name: [rows[i] for i in sorted(rows)]
             for name, rows in sorted(columns.items(), key=lambda kv: _column_order(kv[0]))
@@ -368,6 +375,34 @@ def read_mcap(path: str | os.PathLike) -> list[pd.DataFrame]:
         df.attrs["body"] = dict(body)
         frames.append(df)
     return frames
+
+
+def _read_messages(path: str | os.PathLike) -> tuple[dict[str, str], dict[int, dict[str, dict[int, Any]]]]:
+    """The log's metadata record and its fields: scenario -> column -> sequence -> value."""
+    fields: dict[int, dict[str, dict[int, Any]]] = {}
+    with open(path, "rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        meta = next((m.metadata for m in reader.iter_metadata() if m.name == METADATA_NAME), None)
+        if meta is None:
+            raise KeyError(f"no '{METADATA_NAME}' metadata record; not written by write_mcap")
+        for _, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+            match = _TOPIC.match(channel.topic)
+            if match is None or match.group(2) == SCENE_CHANNEL:
+                continue
+            columns = fields.setdefault(int(match.group(1)), {})
+            for field in decoded.DESCRIPTOR.fields:
+                columns.setdefault(field.name, {})[message.sequence] = getattr(decoded, field.name)
+    return meta, fields
+
+
+def _describe(err: BaseException) -> str:
+    """What the reader's error says of the file, in a few words."""
+    if isinstance(err, InvalidMagic):
+        return "not an MCAP file"
+    if isinstance(err, EndOfFile | struct.error | EOFError):
+        return "truncated"
+    text = str(err).strip().strip("'\"")
+    return f"truncated or corrupt ({text.splitlines()[0] if text else type(err).__name__})"
 
 
 def _column_order(name: str) -> tuple[int, str]:

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
+import pyarrow as pa
 
 from logbalance.plants.validation import InputError
 from logbalance.results import manifest as manifest_layout
@@ -35,6 +36,17 @@ TRAJECTORIES = "trajectories.mcap"
 CHUNKS = "chunks"
 #: Folder of the chunks' trajectory logs.
 TRAJECTORY_CHUNKS = "trajectories"
+
+
+class StudyFileError(InputError):
+    """A file of a study directory cannot be read (truncated, corrupt, not what it should hold).
+
+    The message is one line naming the file.
+    """
+
+
+class MissingStudyFileError(StudyFileError, FileNotFoundError):
+    """A study directory lacks a file it must hold; the message names it."""
 
 
 def chunk_name(index: int, suffix: str = ".parquet") -> str:
@@ -113,11 +125,11 @@ def read_json_object(path: Path) -> dict[str, Any]:
         A JSON file.
     """
     try:
-        value = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise InputError(f"{path}: not valid JSON ({err})") from None
+        value = json.loads(path.read_bytes())
+    except ValueError as err:  # JSONDecodeError and UnicodeDecodeError
+        raise StudyFileError(f"{path}: not valid JSON ({str(err).splitlines()[0]})") from None
     if not isinstance(value, dict):
-        raise InputError(f"{path}: must hold a JSON object, not {type(value).__name__}")
+        raise StudyFileError(f"{path}: must hold a JSON object, not {type(value).__name__}")
     return value
 
 
@@ -144,19 +156,32 @@ class Study:
 
 
 def load_study(study_dir: str | os.PathLike) -> Study:
-    """Read the study directory ``study_dir``; a missing results.parquet is a FileNotFoundError naming it.
+    """Read the study directory ``study_dir``.
 
-    A missing manifest.json gives an empty manifest; one that is not a JSON
+    A missing results.parquet is a MissingStudyFileError (an InputError and a
+    FileNotFoundError), an unreadable one a StudyFileError, each naming it. A
+    missing manifest.json gives an empty manifest; one that is not a JSON
     object is an InputError naming the file.
+
+    Parameters
+    ----------
+    study_dir : path-like
+        The study directory.
     """
     directory = Path(study_dir)
     results_path = directory / RESULTS
     if not results_path.is_file():
-        raise FileNotFoundError(
+        raise MissingStudyFileError(
             f"{results_path}: no {RESULTS} in study directory {directory}; a study directory holds "
             f"{RESULTS} (one row per scenario) and {MANIFEST}, as written by `logbalance run`"
         )
-    results = pd.read_parquet(results_path)
+    try:
+        results = pd.read_parquet(results_path)
+    except (OSError, ValueError, pa.ArrowException) as err:
+        first = (str(err).strip().splitlines() or [type(err).__name__])[0]
+        raise StudyFileError(
+            f"{results_path}: not a readable results table ({first}); run the study again into {directory}"
+        ) from None
     manifest_path = directory / MANIFEST
     manifest = read_json_object(manifest_path) if manifest_path.is_file() else {}
     log = directory / TRAJECTORIES

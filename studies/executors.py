@@ -11,12 +11,22 @@ back as an Outcome with its error, never silently dropped. A worker process
 that dies breaks a local pool for every chunk in flight, so those chunks are
 retried one at a time, each alone in a fresh process, and only a chunk that
 kills its worker on its own is recorded as failed.
+
+A local worker ends with the run that started it. Each worker runs a daemon
+thread (``watch_run``) that looks every ``WATCH_POLL`` seconds whether the
+run is still there and ends the worker once it is not (the run died, by
+``kill -9`` too).
+A run that is interrupted (Ctrl-C, or SIGTERM raised as ``KeyboardInterrupt``
+by the command line) terminates its workers instead of waiting for the chunks
+they hold.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import threading
+import time
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -24,8 +34,20 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
 
+from logbalance.plants.validation import InputError
+
 #: Executor names of the command line.
 EXECUTORS = ("local", "dask", "serial")
+#: Seconds between two looks of a local worker at the run that started it.
+WATCH_POLL = 0.25
+#: Seconds a DaskExecutor waits for its scheduler to answer before refusing its address.
+CONNECT_TIMEOUT = 5.0
+#: Seconds an interrupted LocalExecutor waits for a terminated worker before killing it.
+STOP_GRACE = 5.0
+
+
+class SchedulerAddressError(InputError):
+    """A Dask scheduler address that is malformed, or where no scheduler answers."""
 
 
 @dataclass
@@ -70,6 +92,57 @@ def available_cpus() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         return os.cpu_count() or 1
+
+
+def watch_run(run: int) -> None:
+    """Start a daemon thread that ends this process (exit status 1) once the run ``run`` is gone.
+
+    The initializer of every local worker. A spawn-started worker is the
+    run's child: the run is gone once ``os.getppid()`` is no longer ``run``
+    (an orphan is handed to init or a subreaper). A forkserver's child is the
+    fork server's, which outlives the run while its children live: the run
+    is gone once no process ``run`` exists (a run that died but is not yet
+    reaped by its own parent still counts as there).
+
+    Parameters
+    ----------
+    run : int
+        The process id of the run that started the worker.
+    """
+    if os.getppid() == run:
+
+        def there() -> bool:
+            return os.getppid() == run
+    else:
+
+        def there() -> bool:
+            try:
+                os.kill(run, 0)
+            except ProcessLookupError:
+                return False
+            except PermissionError:  # a process of another user took the pid
+                return False
+            return True
+
+    def watch() -> None:
+        while there():
+            time.sleep(WATCH_POLL)
+        os._exit(1)  # the run is gone: nobody will read this worker's chunk
+
+    threading.Thread(target=watch, name="logbalance-run-watch", daemon=True).start()
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Shut ``pool`` down without waiting for its chunks: cancel what is queued, terminate its workers."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # before shutdown forgets them
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join(STOP_GRACE)
+        if process.is_alive():
+            process.kill()
+            process.join()
 
 
 class SerialExecutor:
@@ -120,6 +193,13 @@ class LocalExecutor:
         if start_method not in ("spawn", "forkserver"):
             raise ValueError(f"start_method = {start_method!r}: must be spawn or forkserver")
         self._context = multiprocessing.get_context(start_method)
+        self._run = os.getpid()
+
+    def _pool(self, workers: int) -> ProcessPoolExecutor:
+        """A pool of ``workers`` processes, each watching this process (``watch_run``)."""
+        return ProcessPoolExecutor(
+            workers, mp_context=self._context, initializer=watch_run, initargs=(self._run,)
+        )
 
     def __enter__(self) -> LocalExecutor:
         return self
@@ -143,7 +223,7 @@ class LocalExecutor:
 
         The returned items, with their attempts so far, are to be retried alone.
         """
-        pool = ProcessPoolExecutor(self.workers, mp_context=self._context)
+        pool = self._pool(self.workers)
         # At most one item per worker in flight: when a worker dies, the items it may have
         # killed are exactly those running, and a finished item is written before more start.
         running: dict[Future, tuple[Any, int]] = {}
@@ -184,18 +264,55 @@ class LocalExecutor:
                         continue
                     yield Outcome(item, result, "", attempt)
         except BaseException:  # interrupted, or the consumer failed: do not wait for running chunks
-            pool.shutdown(wait=False, cancel_futures=True)
+            _stop_workers(pool)
             raise
         pool.shutdown(wait=True)
         return suspects
 
     def _alone(self, task, payload, item, attempt: int) -> Outcome:
         """The last attempt of an item that was in flight when a worker died, in a process of its own."""
-        with ProcessPoolExecutor(1, mp_context=self._context) as pool:
-            try:
-                return Outcome(item, pool.submit(task, payload, item).result(), "", attempt)
-            except Exception as err:  # recorded as the chunk's error, not raised
-                return Outcome(item, None, describe(err), attempt)
+        pool = self._pool(1)
+        try:
+            outcome = Outcome(item, pool.submit(task, payload, item).result(), "", attempt)
+        except Exception as err:  # recorded as the chunk's error, not raised
+            outcome = Outcome(item, None, describe(err), attempt)
+        except BaseException:  # interrupted: do not wait for the chunk
+            _stop_workers(pool)
+            raise
+        pool.shutdown(wait=True)
+        return outcome
+
+
+def check_scheduler_address(address: Any) -> str:
+    """``address`` if it is a Dask scheduler address, PROTOCOL://HOST:PORT; else SchedulerAddressError.
+
+    The protocol is one distributed knows (tcp, tls, ws, wss, ucx; inproc
+    takes any location); the port an integer in 1-65535.
+
+    Parameters
+    ----------
+    address : str
+        The address as given (e.g. --scheduler's).
+    """
+    from distributed.comm.registry import backends
+
+    how = "expected PROTOCOL://HOST:PORT, e.g. tcp://127.0.0.1:8786"
+    if not isinstance(address, str) or "://" not in address:
+        raise SchedulerAddressError(f"Dask scheduler address {address!r}: no protocol; {how}")
+    protocol, location = address.split("://", 1)
+    if protocol not in backends:
+        known = ", ".join(sorted(backends))
+        raise SchedulerAddressError(
+            f"Dask scheduler address {address!r}: unknown protocol {protocol!r} (one of {known}); {how}"
+        )
+    if protocol == "inproc":
+        return address
+    host, sep, port = location.rpartition(":")
+    if not sep or not host.strip("[]") or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise SchedulerAddressError(
+            f"Dask scheduler address {address!r}: not HOST:PORT with a port in 1-65535; {how}"
+        )
+    return address
 
 
 class DaskExecutor:
@@ -205,6 +322,9 @@ class DaskExecutor:
     ----------
     scheduler : str or distributed.Client
         The scheduler's address (e.g. "tcp://127.0.0.1:8786"), or a connected client.
+        An address is checked first (``check_scheduler_address``), then
+        connected to within ``CONNECT_TIMEOUT`` s; either failing is a
+        ``SchedulerAddressError`` naming it.
 
     The workers need logbalance installed. Run them with one thread each
     (``dask worker --nthreads 1``): a simulator is pure Python stepping and
@@ -219,7 +339,17 @@ class DaskExecutor:
         from distributed import Client
 
         self._own = not isinstance(scheduler, Client)
-        self.client = Client(scheduler, set_as_default=False) if self._own else scheduler
+        if self._own:
+            address = check_scheduler_address(scheduler)
+            try:
+                self.client = Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
+            except (OSError, TimeoutError):  # refused, unreachable, or no scheduler answering
+                raise SchedulerAddressError(
+                    f"Dask scheduler {address}: no scheduler answered within {CONNECT_TIMEOUT:g} s; "
+                    "start one there (`dask scheduler`) or fix --scheduler"
+                ) from None
+        else:
+            self.client = scheduler
         self.address = self.client.scheduler.address
 
     @property

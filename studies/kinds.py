@@ -34,12 +34,22 @@ class StudyKind(Protocol):
         Spec tables this kind refuses although others read them, with the reason.
     side_tables : tuple of str
         The tables it writes besides results.parquet (DIR/<name>.parquet).
+    simulates : bool
+        Whether a scenario integrates the closed loop over the horizon: then
+        the spec checks the horizon against the control period and the
+        stabilization window, bounds the control periods simulated in all,
+        and designs each parameter set's controller before anything runs.
+    parameter_table : str or None
+        The spec table of this kind's own parameters (a ``studies.spec.SECTIONS``
+        name), shown with its defaults in the resolved study; None if it has none.
     """
 
     name: str
     reads: tuple[str, ...]
     refuses: Mapping[str, str]
     side_tables: tuple[str, ...]
+    simulates: bool
+    parameter_table: str | None
 
     def validate(
         self, spec: Any, parameter_sets: list[Any], scenario_values: list[dict[str, Any]]

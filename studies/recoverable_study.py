@@ -83,12 +83,18 @@ class RecoverableSetKind:
         Spec tables this kind refuses, with the reason.
     side_tables : tuple of str
         Tables written besides results.parquet: every solve.
+    simulates : bool
+        False: each scenario is an edge search of trajectory optimizations, no closed loop.
+    parameter_table : str or None
+        "recoverable": the edge search (analysis.edge_search.EdgeSearch).
     """
 
     name = "recoverable_set"
     reads = ("recoverable",)
     refuses = MappingProxyType({"muscles": "optimizes joint torques"})
     side_tables = (SOLVES,)
+    simulates = False
+    parameter_table: str | None = "recoverable"
 
     def validate(
         self, spec: Any, parameter_sets: list[Any], scenario_values: list[dict[str, Any]]

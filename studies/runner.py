@@ -25,26 +25,33 @@ from typing import Any, TextIO
 import pandas as pd
 
 from logbalance.results import manifest as layout
-from logbalance.results.assembly import assemble, assemble_tables, merge_trajectories, write_results
+from logbalance.results.assembly import Assembled, read_study, write_study
 from logbalance.results.chunks import (
     OK,
+    chunk_provenance,
     chunk_records,
+    discard_chunk,
     finished,
-    read_chunk_record,
     remove_temporaries,
+    side_checksums,
+    trusted,
     write_chunk,
     write_side_chunk,
     write_trajectory_chunk,
 )
 from logbalance.results.directory import StudyDirectoryError, open_directory
+from logbalance.results.lock import study_lock
 from logbalance.results.provenance import now
 from logbalance.results.schema import ERROR, comparable
-from logbalance.results.study_files import MANIFEST, RESULTS, chunk_path
+from logbalance.results.study_files import MANIFEST, RESULTS
 from logbalance.studies.chunk import MIN_BATCH_SIZE, Chunk, ChunkResult
 from logbalance.studies.executors import LocalExecutor, Outcome
 from logbalance.studies.kinds import StudyKind, study_kind
 from logbalance.studies.simulation_study import run_chunk
 from logbalance.studies.spec import StudySpec
+
+#: How many times a chunk that fails its checks after being run is run, before the study gives up.
+CHECK_ROUNDS = 3
 
 
 def plan_chunks(spec: StudySpec) -> list[Chunk]:
@@ -217,13 +224,60 @@ def run_study(
     kind = study_kind(spec.settings.kind)
     task = task or kind.run_chunk
     begun = time.perf_counter()
-    old = open_directory(out, identity=spec.identity(), chunk_size=spec.settings.chunk_size, force=force)
-    plan = plan_chunks(spec)
-    remove_temporaries(out)
-    done = finished(out, plan)
-    executor = executor or LocalExecutor()
-    session = layout.new_session(executor.name, executor.workers)
-    manifest = old or layout.new_manifest(
+    made_by = chunk_provenance(spec.identity())
+    with study_lock(out):  # one run at a time in out, from before anything there is read
+        _mend_manifest(out, spec, force=force)
+        old = open_directory(out, identity=spec.identity(), chunk_size=spec.settings.chunk_size, force=force)
+        plan = plan_chunks(spec)
+        remove_temporaries(out)
+        done = finished(out, plan, made_by, _say)
+        executor = executor or LocalExecutor()
+        session = layout.new_session(executor.name, executor.workers)
+        manifest = old or _new_manifest(spec)
+        layout.begin_session(manifest, session)
+        layout.write_manifest(out / MANIFEST, manifest)
+        try:
+            todo = [c for c in plan if c.index not in done]
+            if progress:
+                print(
+                    f"{spec.settings.name or spec.source}: {spec.n_scenarios} scenarios "
+                    f"in {len(plan)} chunks ({len(done)} already done); {executor.name} executor, "
+                    f"{executor.workers} worker{'s' if executor.workers != 1 else ''}; into {out}",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            reporter = (
+                Progress(spec.n_scenarios, sum(len(c.scenarios) for c in plan if c.index in done))
+                if progress
+                else _Silent()
+            )
+            try:
+                study, records = _run_and_read(
+                    out, spec, kind, plan, todo, executor, task, session, made_by, reporter, on_chunk
+                )
+            finally:
+                reporter.close()
+
+            write_study(out, study)
+            wall = time.perf_counter() - begun
+            table = study.results
+            counts = _counts(kind, table, plan, len(done), session["chunks_run"])
+            layout.complete(manifest, session, wall_time=wall, counts=counts, chunks=records)
+            layout.write_manifest(out / MANIFEST, manifest)
+        except BaseException as err:
+            _mark_ended(out, manifest, session, err)
+            raise
+    return StudyOutcome(out / RESULTS, out / MANIFEST, counts, wall, kind.name)
+
+
+def _say(line: str) -> None:
+    """One line on stderr (what the run found wrong with a file, and what it does about it)."""
+    print(line, file=sys.stderr, flush=True)
+
+
+def _new_manifest(spec: StudySpec) -> dict[str, Any]:
+    """The manifest of a fresh study of ``spec``."""
+    return layout.new_manifest(
         name=spec.settings.name,
         spec_path=spec.source,
         spec_text=spec.text,
@@ -233,49 +287,96 @@ def run_study(
         seed=spec.settings.seed,
         chunk_size=spec.settings.chunk_size,
     )
-    layout.begin_session(manifest, session)
-    layout.write_manifest(out / MANIFEST, manifest)
 
-    todo = [c for c in plan if c.index not in done]
-    if progress:
-        print(
-            f"{spec.settings.name or spec.source}: {spec.n_scenarios} scenarios in {len(plan)} chunks "
-            f"({len(done)} already done); {executor.name} executor, {executor.workers} "
-            f"worker{'s' if executor.workers != 1 else ''}; into {out}",
-            file=sys.stderr,
-            flush=True,
+
+def _mend_manifest(out: Path, spec: StudySpec, *, force: bool) -> None:
+    """Rebuild a damaged DIR/manifest.json from ``spec`` if the chunks in ``out`` are its study's.
+
+    A damaged manifest beside chunks none of which is this study's is refused
+    (a StudyDirectoryError saying it is damaged), or left to ``open_directory``
+    to discard under ``force``.
+    """
+    path = out / MANIFEST
+    why = layout.damage(path) if out.is_dir() else None
+    if why is None:
+        return
+    records = chunk_records(out)
+    ours = [r for r in records if r.get("identity") == spec.identity()]
+    if records and not ours:
+        if force:
+            return
+        raise StudyDirectoryError(
+            f"{path}: the manifest is damaged ({why}) and none of the {len(records)} chunks in {out} "
+            f"is this study's; pass --force to discard them, or choose another --out"
         )
-    reporter = (
-        Progress(spec.n_scenarios, sum(len(c.scenarios) for c in plan if c.index in done))
-        if progress
-        else _Silent()
+    layout.write_manifest(path, _new_manifest(spec))
+    _say(
+        f"{path}: the manifest was damaged ({why}); rebuilt from {spec.source} "
+        f"and the {len(ours)} chunk{'s' if len(ours) != 1 else ''} of this study in {out}"
     )
-    try:
+
+
+def _run_and_read(
+    out: Path,
+    spec: StudySpec,
+    kind: StudyKind,
+    plan: list[Chunk],
+    todo: list[Chunk],
+    executor: Any,
+    task: Callable[[StudySpec, Chunk], ChunkResult],
+    session: dict[str, Any],
+    made_by: dict[str, Any],
+    reporter: Progress | _Silent,
+    on_chunk: Callable[[dict[str, Any]], None] | None,
+) -> tuple[Assembled, list[dict[str, Any]]]:
+    """Run ``todo``, check every chunk and read the study; run again the chunks that fail, a few times.
+
+    Returns the study read whole and every chunk's record, by index; a
+    StudyDirectoryError if chunks still fail after CHECK_ROUNDS runs.
+    """
+    for _ in range(CHECK_ROUNDS):
         for outcome in executor.run(task, spec, todo):
-            record = _store(out, spec, kind, outcome, session["id"])
+            record = _store(out, spec, kind, outcome, session["id"], made_by)
             session["chunks_run"] += 1
             reporter.update(record["count"])
             if on_chunk is not None:
                 on_chunk(record)
-    finally:
-        reporter.close()
+        records = trusted(out, plan, made_by, _say)
+        study = read_study(out, plan, records) if len(records) == len(plan) else Assembled()
+        for index, why in study.damaged.items():
+            discard_chunk(out, index)
+            _say(f"chunk {index}: {why}, re-running")
+        todo = [c for c in plan if c.index not in records or c.index in study.damaged]
+        if not todo:
+            return study, [records[c.index] for c in plan]
+    raise StudyDirectoryError(
+        f"{out}: chunks {', '.join(str(c.index) for c in todo)} still fail their checks after "
+        f"{CHECK_ROUNDS} runs; is the disk under {out} failing?"
+    )
 
-    table = assemble(out, plan)
-    write_results(out, table)
-    assemble_tables(out, plan)
-    records = [read_chunk_record(chunk_path(out, c.index)) for c in plan]
-    merge_trajectories(out, records)
-    wall = time.perf_counter() - begun
-    counts = _counts(kind, table, plan, len(done), len(todo))
-    layout.complete(manifest, session, wall_time=wall, counts=counts, chunks=records)
-    layout.write_manifest(out / MANIFEST, manifest)
-    return StudyOutcome(out / RESULTS, out / MANIFEST, counts, wall, kind.name)
+
+def _mark_ended(out: Path, manifest: dict[str, Any], session: dict[str, Any], err: BaseException) -> None:
+    """Record in DIR/manifest.json that ``session`` ended on ``err``: "interrupted" (Ctrl-C) or "failed"."""
+    status = layout.INTERRUPTED if isinstance(err, KeyboardInterrupt) else layout.FAILED
+    text = str(err).strip().splitlines()
+    reason = f"{type(err).__name__}: {text[0]}" if text else type(err).__name__
+    layout.end_session(manifest, session, status=status, reason=reason)
+    try:
+        layout.write_manifest(out / MANIFEST, manifest)
+    except OSError as write_error:  # the error being raised says more than this one
+        _say(f"{out / MANIFEST}: could not record that the run {status} ({write_error})")
 
 
-def _store(out: Path, spec: StudySpec, kind: StudyKind, outcome: Outcome, session: str) -> dict[str, Any]:
-    """Write one chunk's side tables, trajectories and then its file from its outcome; return its record."""
+def _store(
+    out: Path, spec: StudySpec, kind: StudyKind, outcome: Outcome, session: str, made_by: dict[str, Any]
+) -> dict[str, Any]:
+    """Write one chunk's side tables, trajectories and then its file from its outcome; return its record.
+
+    The chunk's earlier files, if any, are deleted first, so its record's checksums cover what it wrote now.
+    """
     chunk: Chunk = outcome.item
     result = outcome.result if outcome.result is not None else kind.error_result(spec, chunk, outcome.error)
+    discard_chunk(out, chunk.index)
     if result.trajectories:
         write_trajectory_chunk(out, chunk.index, [frame for _, frame in result.trajectories], result.body)
     record = {
@@ -296,6 +397,7 @@ def _store(out: Path, spec: StudySpec, kind: StudyKind, outcome: Outcome, sessio
     for name, frame in result.tables.items():
         write_side_chunk(out, name, chunk.index, frame)
     record["tables"] = sorted(result.tables)
+    record.update(made_by, checksums=side_checksums(out, chunk.index))
     write_chunk(out, result.frame, record)
     return record
 
@@ -305,7 +407,6 @@ __all__ = [
     "ChunkResult",
     "StudyDirectoryError",
     "StudyOutcome",
-    "assemble",
     "chunk_records",
     "comparable",
     "plan_chunks",

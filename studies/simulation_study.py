@@ -261,12 +261,18 @@ class SimulationKind:
         Spec tables this kind refuses, with the reason (none).
     side_tables : tuple of str
         Tables written besides results.parquet (none).
+    simulates : bool
+        True: each scenario integrates the closed loop over the horizon.
+    parameter_table : str or None
+        None: its parameters are the shared tables, no table of its own.
     """
 
     name = "simulation"
     reads = ("initial", "kicks", "record")
     refuses = MappingProxyType({})
     side_tables: tuple[str, ...] = ()
+    simulates = True
+    parameter_table: str | None = None
 
     def validate(
         self, spec: Any, parameter_sets: list[Any], scenario_values: list[dict[str, Any]]

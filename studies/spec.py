@@ -54,18 +54,24 @@ validation rejects (their messages, with the class name replaced by the key
 path), a study over the size limits (``studies.spec_bounds``, computed from
 the grid sizes without building them), a horizon that is not a whole number
 of control periods, a stabilization window or kicks outside the horizon, an
-unreachable or singular initial posture.
+unreachable or singular initial posture, a controller whose gains cannot be
+designed (``studies.spec_design``; the line names the parameter set by its
+keys that differ from the defaults), a study whose every scenario starts
+outside the joint ranges (``studies.spec_ranges``; if only some do, a
+warning line, and the study runs).
 
 The tables' dataclasses are in ``studies.spec_tables``, the reading of the
 file in ``studies.spec_reader``, the building of dataclasses in
-``studies.spec_build`` and the whole-study checks in ``studies.spec_checks``.
+``studies.spec_build`` and the whole-study checks in ``studies.spec_checks``
+(with ``studies.spec_design`` and ``studies.spec_ranges``).
 """
 
 from __future__ import annotations
 
+import sys
 import tomllib
 from collections.abc import Mapping
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -167,13 +173,15 @@ def parse_spec(
         tables=frozenset(reader.tables),
         record=record or RecordSettings(),
     )
-    validate(spec, problems, allow_large=allow_large)
+    warnings = validate(spec, problems, allow_large=allow_large)
     problems.raise_any()
-    return spec
+    return replace(spec, warnings=tuple(warnings))
 
 
 def load_spec(path: str | Path, *, chunk_size: int | None = None, allow_large: bool = False) -> StudySpec:
     """Read and validate a TOML study spec (SpecError names the file, the key and the reason).
+
+    The spec's warnings (``StudySpec.warnings``) are written to stderr, one line each.
 
     Parameters
     ----------
@@ -190,4 +198,7 @@ def load_spec(path: str | Path, *, chunk_size: int | None = None, allow_large: b
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise SpecError(f"{path}: not valid TOML: {err}") from None
-    return parse_spec(data, str(path), text=text, chunk_size=chunk_size, allow_large=allow_large)
+    spec = parse_spec(data, str(path), text=text, chunk_size=chunk_size, allow_large=allow_large)
+    for line in spec.warnings:
+        print(line, file=sys.stderr)
+    return spec

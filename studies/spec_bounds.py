@@ -13,8 +13,14 @@ import math
 
 #: The most scenarios a study may hold unless a large study is allowed.
 MAX_SCENARIOS = 10**6
-#: The most control periods a simulation study may simulate in all unless a large study is allowed.
-MAX_CONTROL_PERIODS = 10**10
+#: The most control periods a simulation study may simulate in all (scenarios x horizon / period)
+#: unless a large study is allowed: 25 times the largest shipped study (paper_kicks_mu, 4e7), some
+#: hours on two cores.
+MAX_CONTROL_PERIODS = 10**9
+#: Core-seconds one instance's control period costs in a batched simulation study, for the
+#: refusal's estimate (paper_kicks' 10^7 instance-periods take about 280 core-seconds:
+#: benchmarks/study_throughput.py measures it on the machine at hand).
+CORE_SECONDS_PER_PERIOD = 2.8e-5
 #: Relative slack of a range's last point: stop is included when it lies within this many steps.
 RANGE_SLACK = 1e-9
 
@@ -66,7 +72,8 @@ def control_periods_problem(scenarios: int, horizon: float, control_period: floa
     n = scenarios * horizon / control_period
     if n <= MAX_CONTROL_PERIODS:
         return None
+    hours = n * CORE_SECONDS_PER_PERIOD / 3600
     return (
-        f"{n:.3g} control periods ({scenarios} scenarios x {horizon:g} s / {control_period:g} s) "
-        f"is over the limit of {MAX_CONTROL_PERIODS:,}; {ALLOW_LARGE_HINT}"
+        f"{n:.3g} control periods ({scenarios} scenarios x {horizon:g} s / {control_period:g} s, "
+        f"about {hours:.3g} core-hours) is over the limit of {MAX_CONTROL_PERIODS:,}; {ALLOW_LARGE_HINT}"
     )

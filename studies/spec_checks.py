@@ -7,7 +7,9 @@ tie fields of several tables together: the horizon a whole number of control
 periods, the stabilization window inside the horizon; and what the study's
 kind checks itself (``studies.kinds``: for a simulation the initial states,
 the kicks and the recorded scenarios; for the recoverable set every edge
-search and the joint ranges).
+search and the joint ranges). For a kind that simulates (``StudyKind.simulates``)
+each distinct controller design is built (``spec_design``) and the initial
+states are checked against the joint ranges (``spec_ranges``).
 """
 
 from __future__ import annotations
@@ -20,7 +22,9 @@ from logbalance.plants import dynamics
 from logbalance.studies.kinds import KIND_TABLES, study_kind
 from logbalance.studies.scenarios import Distribution, Grid
 from logbalance.studies.spec_bounds import control_periods_problem, scenarios_problem
+from logbalance.studies.spec_design import DesignCheck
 from logbalance.studies.spec_errors import Problems
+from logbalance.studies.spec_ranges import check_initial_ranges, checks_every_scenario
 from logbalance.studies.spec_tables import PARAMETER_SET_KEYS, ParameterSet, section
 from logbalance.studies.study_spec import StudySpec
 from logbalance.systems.torque_controller.controller_params import ControllerParams
@@ -82,7 +86,7 @@ def check_size(spec: StudySpec, problems: Problems) -> bool:
     if too_many:
         problems.add(f"{spec.source}: {too_many}")
         return True
-    if spec.settings.kind != "simulation":
+    if not study_kind(spec.settings.kind).simulates:
         return False
     horizons = _values_of(spec, "horizon", spec.settings.horizon)
     periods = _values_of(spec, "controller.control_period", ControllerParams.control_period)
@@ -103,8 +107,8 @@ def _values_of(spec: StudySpec, path: str, default: Any) -> list[Any]:
     return [spec.fixed.get(path, default)]
 
 
-def check_parameter_set(spec: StudySpec, p: ParameterSet, problems: Problems) -> None:
-    """The checks that tie a parameter set's tables to its horizon.
+def check_parameter_set(spec: StudySpec, p: ParameterSet, problems: Problems) -> bool:
+    """The checks that tie a parameter set's tables to its horizon; False if its body has no equilibrium.
 
     Parameters
     ----------
@@ -116,12 +120,14 @@ def check_parameter_set(spec: StudySpec, p: ParameterSet, problems: Problems) ->
         Where each problem is recorded.
     """
     source = spec.source
+    balanced = True
     try:
         dynamics.equilibrium(p.body)
     except ValueError as err:
         problems.add(f"{source}: body: {err}")
-    if spec.settings.kind != "simulation":
-        return
+        balanced = False
+    if not study_kind(spec.settings.kind).simulates:
+        return balanced
     period = p.controller.control_period
     periods = p.horizon / period
     if abs(periods - round(periods)) > PERIOD_TOLERANCE * periods:
@@ -134,10 +140,14 @@ def check_parameter_set(spec: StudySpec, p: ParameterSet, problems: Problems) ->
             f"{source}: stabilization.window = {p.stabilization.window!r}: must be <= horizon = "
             f"{p.horizon!r} (the final window lies inside the simulated time)"
         )
+    return balanced
 
 
-def validate(spec: StudySpec, problems: Problems, *, allow_large: bool = False) -> None:
-    """Check the study's size, then build every parameter set and initial state it can produce.
+def validate(spec: StudySpec, problems: Problems, *, allow_large: bool = False) -> list[str]:
+    """Check the study's size, then build every parameter set, controller design and initial state.
+
+    Returns the warnings, one line each: what lets the study run but spoils
+    some of its scenarios (initial states outside the joint ranges).
 
     Parameters
     ----------
@@ -150,17 +160,29 @@ def validate(spec: StudySpec, problems: Problems, *, allow_large: bool = False) 
     """
     check_kind(spec, problems)
     if not allow_large and check_size(spec, problems):
-        return  # a study too large is not worth building point by point
+        return []  # a study too large is not worth building point by point
+    kind = study_kind(spec.settings.kind)
     pset_axes = [s for s in spec.swept if section(s.path) in PARAMETER_SET_KEYS]
     scenario_axes = [s for s in spec.swept if section(s.path) not in PARAMETER_SET_KEYS]
-    psets = []
+    psets, balanced = [], []
     for values in combinations(pset_axes):
         p = spec.parameter_set(values, problems)
         if p is not None:
-            check_parameter_set(spec, p, problems)
+            if check_parameter_set(spec, p, problems):
+                balanced.append(p)
             psets.append(p)
+    if kind.simulates:
+        for line in DesignCheck(spec.source).problems(balanced):
+            problems.add(line)
     scenario_values = combinations(scenario_axes)
     if len(psets) * len(scenario_values) > MAX_COMBINATIONS_CHECKED:
         psets = psets[:1]
-    for line in study_kind(spec.settings.kind).validate(spec, psets, scenario_values):
+    for line in kind.validate(spec, psets, scenario_values):
         problems.add(line)
+    if not kind.simulates:
+        return []
+    exhaustive = checks_every_scenario(spec, MAX_COMBINATIONS_CHECKED)
+    ranges = check_initial_ranges(spec, psets, scenario_values, exhaustive=exhaustive)
+    for line in ranges.problems:
+        problems.add(line)
+    return ranges.warnings

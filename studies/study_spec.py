@@ -18,6 +18,7 @@ from typing import Any, overload
 import numpy as np
 
 from logbalance.analysis.edge_search import EdgeSearch
+from logbalance.studies.kinds import study_kind
 from logbalance.studies.scenarios import (
     Distribution,
     Grid,
@@ -64,6 +65,9 @@ class StudySpec:
         Key paths given as tables.
     record : RecordSettings
         Which trajectories to keep.
+    warnings : tuple of str
+        What the checks found that lets the study run but spoils some
+        scenarios, one line each naming the file and keys.
     """
 
     source: str
@@ -74,6 +78,7 @@ class StudySpec:
     swept: tuple[Grid | Distribution, ...]
     tables: frozenset[str]
     record: RecordSettings
+    warnings: tuple[str, ...] = ()
 
     @property
     def grids(self) -> tuple[Grid, ...]:
@@ -261,8 +266,11 @@ class StudySpec:
         sections["initial"] = asdict(self.initial_condition(values))
         sections["kicks"] = asdict(self.kick_protocol(values))
         sections["record"] = asdict(self.record)
-        if self.settings.kind == "recoverable_set":
-            sections["recoverable"] = asdict(self.recoverable(values))
+        own = study_kind(self.settings.kind).parameter_table
+        if own is not None:
+            sections[own] = asdict(
+                build(SECTIONS[own], own + ".", self._merged(values), set(self.tables), self.source)
+            )
         settings = asdict(self.settings)
         for s in self.swept:
             target: dict[str, Any] = settings if s.path == "horizon" else sections

@@ -14,8 +14,10 @@ from logbalance.analysis.closed_loop_stability import sampled_data_stability
 from logbalance.plants import BodyParams, dynamics, equilibrium
 from logbalance.plants.human_limits import JointRanges, joint_range_violation
 from logbalance.plants.initial_conditions import foot_roll, initial_state, rigid_lean
+from logbalance.systems.body_features import FEATURES, F
 from logbalance.systems.loop.fall_monitor import TRANSITIONS
 from logbalance.systems.loop.simulation import BatchSimulator
+from logbalance.systems.torque_controller.case2 import Case2Planner
 from logbalance.systems.torque_controller.controller_params import (
     AnklePIDParams,
     CaptureFilterParams,
@@ -139,6 +141,40 @@ def test_case2_gain_is_the_closed_form_lqr_of_the_double_integrator():
     ]
     assert g.case2.shape == (1, 2)
     np.testing.assert_allclose(g.case2[0], expected, rtol=1e-9)
+
+
+def test_case2_forward_gain_is_the_lqr_with_its_own_rate_weight():
+    """q_com_dot_forward designs a second Case 2 gain, the same LQR with that COM_x_dot weight."""
+    base = lqr_gains(P, ControllerParams(case2=Case2Params(q_com_dot_forward=None)))
+    assert base.case2_forward is None
+    c2 = Case2Params(q_com=1e4, q_com_dot=1e2, r_tau2=0.5, q_com_dot_forward=4e2)
+    g = lqr_gains(P, ControllerParams(case2=c2))
+    c1 = g.constants.C1
+    expected = math.sqrt((4e2 + 2 * math.sqrt(c2.q_com * c2.r_tau2) / c1) / c2.r_tau2)
+    np.testing.assert_allclose(g.case2_forward[0], [math.sqrt(c2.q_com / c2.r_tau2), expected], rtol=1e-9)
+    assert g.case2_forward[0, 1] > g.case2[0, 1]  # more damping than the gain behind the log
+
+
+def test_case2_planner_uses_the_forward_gain_only_ahead_of_the_log():
+    """COM_x > 0: tau2 from the forward gain; COM_x <= 0: from the other; None: one gain everywhere."""
+    k, kf, tau2_eq = np.array([[1e4, 2e3]]), np.array([[1e4, 5e3]]), 68.0
+    features = np.zeros((3, len(FEATURES)))
+    features[:, F["COM_x"]] = [0.03, -0.03, 0.0]
+    features[:, F["COM_x_dot"]] = [-0.2, 0.2, 0.1]
+    s = features[:, [F["COM_x"], F["COM_x_dot"]]]
+
+    def tau2(forward_gain):
+        planner = Case2Planner(k, tau2_eq, 3, forward_gain=forward_gain)
+        ctx = planner.CreateDefaultContext()
+        planner.GetInputPort("features").FixValue(ctx, features.reshape(-1))
+        return planner.GetOutputPort("tau2").Eval(ctx)
+
+    behind = tau2_eq - s @ k[0]
+    ahead = tau2_eq - s @ kf[0]
+    np.testing.assert_allclose(tau2(kf), [ahead[0], behind[1], behind[2]], rtol=1e-12)
+    np.testing.assert_allclose(tau2(None), behind, rtol=1e-12)
+    with pytest.raises(ValueError, match="expected 2"):
+        Case2Planner(k, tau2_eq, 1, forward_gain=np.ones(3))
 
 
 def test_case2_planner_applies_its_gain_and_maps_the_present_com():
@@ -375,12 +411,17 @@ def _visited(case: np.ndarray) -> list[int]:
     return [int(c) for c in case[np.r_[True, case[1:] != case[:-1]]]]
 
 
+#: Case 2 with one gain in both directions (no forward gain): the Case 2 of the controllers below,
+#: as their kicks were traced.
+ONE_GAIN = Case2Params(q_com_dot_forward=None)
 #: The supervisor and Case 3 before the extrapolated-COM rule (the paper's table on COM_x).
 #: The defaults with the contact left out of the safety filter (unlimited torques, no friction
-#: cone): the controller whose supervisor and capture filter the tests below trace kick by kick.
-NO_CONTACT = ControllerParams(contact_filter=ContactFilterParams(enabled=False))
+#: cone) and one Case 2 gain: the controller whose supervisor and capture filter the tests below
+#: trace kick by kick.
+NO_CONTACT = ControllerParams(contact_filter=ContactFilterParams(enabled=False), case2=ONE_GAIN)
 COM_X_TABLE = ControllerParams(
     contact_filter=ContactFilterParams(enabled=False),
+    case2=ONE_GAIN,
     case3=Case3Params(q_beta_dot=75.0),
     supervisor=SupervisorParams(
         com_signal="com_x",
@@ -399,6 +440,7 @@ COM_X_TABLE = ControllerParams(
 #: the project's defaults before, whose Cases 2 and 3 alternate on the band's edge.
 SLIDING = ControllerParams(
     contact_filter=ContactFilterParams(enabled=False),
+    case2=ONE_GAIN,
     capture=CaptureFilterParams(enabled=False),
     supervisor=SupervisorParams(
         com_handover_in_band=False, beta_handover_case3=None, com_exit_case3=None, beta_rate_exit_case3=None

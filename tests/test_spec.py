@@ -105,7 +105,8 @@ def test_a_study_over_the_scenario_limit_is_refused_with_its_size(tmp_path, caps
 
 def test_a_study_over_the_control_period_limit_is_refused_with_its_cost(tmp_path, capsys):
     (line,) = refused(tmp_path, capsys, "seed = 1\nhorizon = 1e12\n")
-    assert "1e+15 control periods (1 scenarios x 1e+12 s / 0.001 s)" in line
+    # 1e15 periods at CORE_SECONDS_PER_PERIOD = 2.8e-5 s: 7.78e6 core-hours.
+    assert "1e+15 control periods (1 scenarios x 1e+12 s / 0.001 s, about 7.78e+06 core-hours)" in line
     assert f"{MAX_CONTROL_PERIODS:,}" in line
 
 

@@ -537,9 +537,14 @@ def test_an_unreachable_drawn_lean_is_an_error_row_not_a_crash(tmp_path):
     assert table.loc[~bad, "fall_reason"].ne("error").all()
 
 
-def test_a_design_drake_aborts_on_becomes_error_rows_and_a_finished_manifest(tmp_path):
+def test_a_design_drake_aborts_on_becomes_error_rows_and_a_finished_manifest(tmp_path, monkeypatch):
     """An ankle gain of 1e300 makes Drake's Riccati solver abort (SystemExit, which `except
-    Exception` would not catch): every scenario is an error row naming the build, the run ends."""
+    Exception` would not catch). The spec refuses it (tests/test_spec_builds.py); a parameter set
+    the spec's design check did not build (it builds at most 100) reaches the runner, where every
+    scenario becomes an error row naming the build and the run ends."""
+    from logbalance.studies import spec_design
+
+    monkeypatch.setattr(spec_design.DesignCheck, "problems", lambda self, parameter_sets: [])
     text = TINY + "[controller.ankle]\nkp = 1e300\n"
     spec = parse_spec(tomllib.loads(text), "abort.toml")
     with SerialExecutor() as executor:

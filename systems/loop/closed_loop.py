@@ -5,13 +5,25 @@
 
 Exported outputs: the plant's ``state``, ``com``, ``contact``, ``positions``;
 the controller's ``tau``, ``case``, ``theta_des``; the kicks' ``hip_force``.
+
+A controller needs only an input ``state`` and an output ``tau`` (e.g. an LQR
+of one's own). Where it has no ``case`` output, a constant source
+"fixed_case" gives 1 for every instance: such a run counts all its time in
+Case 1 and no switch. Where it has no ``theta_des`` output, a constant
+source "fixed_theta_des" gives the equilibrium's foot tilt
+(``dynamics.equilibrium(body)``, 0 rad for a level foot), so the monitor's
+tracking error is the foot's tilt away from it. Both are exported as
+``case`` and ``theta_des`` as a switched controller's would be.
 Builders return, they do not run: simulation is logbalance.systems.loop.simulation.
 """
 
 from __future__ import annotations
 
-from pydrake.systems.framework import Diagram, DiagramBuilder
+import numpy as np
+from pydrake.systems.framework import Diagram, DiagramBuilder, System
+from pydrake.systems.primitives import ConstantVectorSource
 
+from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import HumanOnLog, check_batch_size
 from logbalance.plants.validity import ValidityLimits
@@ -32,7 +44,7 @@ def build_closed_loop(
     window_start: float = 0.0,
     window_mid: float | None = None,
     gains: LqrGains | None = None,
-    controller_diagram: Diagram | None = None,
+    controller_diagram: System | None = None,
     validity: ValidityLimits = ValidityLimits(),
 ) -> Diagram:
     """Plant, controller, kicks and monitor for N = batch_size instances.
@@ -44,10 +56,12 @@ def build_closed_loop(
     window_start, window_mid : float
         Start [s] of the final window whose extremes the monitor records, and
         of its later half (default: window_start).
-    controller_diagram : Diagram, optional
-        Any controller with an input ``state`` and outputs ``tau``, ``case``,
-        ``theta_des`` for the same batch size (e.g. the flat-ground baseline);
-        default: the switched controller of ``controller``.
+    controller_diagram : System, optional
+        Any controller with an input ``state`` and an output ``tau`` for the
+        same batch size (e.g. the flat-ground baseline, or an LQR); its
+        outputs ``case`` and ``theta_des``, where it has them, go to the
+        monitor, and where not, the constants of the module docstring do.
+        Default: the switched controller of ``controller``.
     validity : ValidityLimits
         The verdict's limits: the monitor judges every sample by them, and the
         switched controller's safety filter keeps them.
@@ -76,13 +90,21 @@ def build_closed_loop(
     b.Connect(monitor.GetOutputPort("frozen"), plant.get_frozen_input_port())
     for name in ("state", "contact", "com"):
         b.Connect(plant.GetOutputPort(name), monitor.GetInputPort(name))
-    for name in ("tau", "case", "theta_des"):
-        b.Connect(ctrl.GetOutputPort(name), monitor.GetInputPort(name))
+    commands = {"tau": ctrl.GetOutputPort("tau")}
+    fixed = {"case": 1.0, "theta_des": float(dynamics.equilibrium(body).state[0])}
+    for name, value in fixed.items():
+        if ctrl.HasOutputPort(name):
+            commands[name] = ctrl.GetOutputPort(name)
+        else:
+            source = b.AddNamedSystem(f"fixed_{name}", ConstantVectorSource(np.full(n, value)))
+            commands[name] = source.get_output_port()
+    for name, port in commands.items():
+        b.Connect(port, monitor.GetInputPort(name))
     b.Connect(kicks.GetOutputPort("hip_force"), monitor.GetInputPort("hip_force"))
     for name in ("state", "com", "contact", "positions"):
         b.ExportOutput(plant.GetOutputPort(name), name)
-    for name in ("tau", "case", "theta_des"):
-        b.ExportOutput(ctrl.GetOutputPort(name), name)
+    for name, port in commands.items():
+        b.ExportOutput(port, name)
     b.ExportOutput(kicks.GetOutputPort("hip_force"), "hip_force")
     diagram = b.Build()
     diagram.set_name("closed_loop")

@@ -61,6 +61,39 @@ from logbalance.systems.torque_controller.foot_angle import ContactToFootAngle
 from logbalance.systems.torque_controller.switched_controller import build_switched_controller
 
 
+def case1_design_controller(controller: ControllerParams) -> ControllerParams:
+    """The controller parameters the muscle controller's Case 1 planner is designed with.
+
+    The inner-loop design closes the torque ankle PID, not the muscle ankle,
+    so the muscle controller's planner keeps the paper's pendulum model
+    whatever ``controller.case1.design`` says.
+
+    Parameters
+    ----------
+    controller : ControllerParams
+        The torque controller's parameters.
+    """
+    return replace(controller, case1=replace(controller.case1, design="pendulum"))
+
+
+def muscle_controller_gains(
+    body: BodyParams, controller: ControllerParams, muscles: MuscleControl
+) -> list[np.ndarray]:
+    """The gains the muscle controller's Case 1 layers are built with: the hip LQR, the planner's LQR.
+
+    Parameters
+    ----------
+    body : BodyParams
+        The body.
+    controller : ControllerParams
+        The torque controller's parameters (the Case 1 planner's weights).
+    muscles : MuscleControl
+        The muscles and the hip layer's weights.
+    """
+    hip = hip_lqr_gain(body, muscles.actuators, muscles.hip)
+    return [hip, lqr_gains(body, case1_design_controller(controller)).case1]
+
+
 def build_muscle_controller(
     *,
     body: BodyParams = BodyParams(),
@@ -115,9 +148,7 @@ def build_muscle_controller(
         features = add("features", BodyFeatures(body, n))
         hip = add("hip_lqr", MuscleHipLQR(hip_lqr_gain(body, m, muscles.hip), n))
         hip_filter = add("hip_filter", SoftplusActivation(np.array(m.F_max[2:]), muscles.hip.sharpness, n))
-        # The inner-loop design closes the torque ankle PID, not this loop's muscle ankle, so the
-        # muscle controller's planner keeps the paper's pendulum model.
-        pendulum = replace(controller, case1=replace(controller.case1, design="pendulum"))
+        pendulum = case1_design_controller(controller)
         if gains is None or pendulum != controller:
             gains = lqr_gains(body, pendulum)
         planner = add("case1_lqr", Case1Planner(gains.case1, n))

@@ -109,7 +109,8 @@ class BatchSimulator:
         validity: vl.ValidityLimits = vl.ValidityLimits(),
     ):
         """``controller_diagram`` replaces the switched controller (e.g. the flat-ground
-        baseline); it must have a ZeroOrderHold named "sample" on its ``state`` input.
+        baseline, or any System with a ``state`` input and a ``tau`` output); a ZeroOrderHold
+        named "sample" on its ``state`` input, if it has one, starts holding the initial state.
         ``muscles.enabled`` builds the muscle closed loop instead (plant driven by
         MuscleActuators; ``controller_diagram`` must then be None), whose recorded
         trajectories carry MUSCLE_COLUMNS after TRAJECTORY_COLUMNS. ``validity`` is the
@@ -143,9 +144,10 @@ class BatchSimulator:
         self.plant = self.diagram.GetSubsystemByName("plant")
         self.monitor = self.diagram.GetSubsystemByName("monitor")
         ctrl = self.diagram.GetSubsystemByName("controller")
-        self.sample = ctrl.GetSubsystemByName("sample")
+        has_hold = isinstance(ctrl, Diagram) and ctrl.HasSubsystemNamed("sample")
+        self.sample = ctrl.GetSubsystemByName("sample") if has_hold else None
         # The switched muscle controller nests the torque controller, whose own hold samples too.
-        self._holds = [self.sample]
+        self._holds = [self.sample] if has_hold else []
         if muscles.enabled and ctrl.HasSubsystemNamed("torque_controller"):
             self._holds.append(ctrl.GetSubsystemByName("torque_controller").GetSubsystemByName("sample"))
         self.kicks = self.diagram.GetSubsystemByName("hip_kicks")

@@ -73,8 +73,9 @@ class Case2Params:
     """Case 2: an aggressive hip LQR driving the COM, and Eq. (ankle_nl) at the ankle.
 
     The LQR's design model is the paper's COM_x'' = C1 tau2 on [COM_x,
-    COM_x_dot]; its output tau2 = tau2_eq - K [COM_x, COM_x_dot]. The ankle
-    maps the present COM_x through Eq. (ankle_nl) to theta_des.
+    COM_x_dot]; its output tau2 = tau2_eq - K [COM_x, COM_x_dot], with a
+    second gain (its own COM_x_dot weight, q_com_dot_forward) while COM_x > 0.
+    The ankle maps the present COM_x through Eq. (ankle_nl) to theta_des.
 
     Attributes
     ----------
@@ -89,16 +90,23 @@ class Case2Params:
         moves the contact beyond the COM. With the theta_des clip at
         ControllerParams.theta_des_limit, the default 0.5 rad makes Case 2's
         ankle all but bang-bang: the contact as far beyond the COM as the clip allows.
+    q_com_dot_forward : float or None
+        LQR weight on COM_x_dot [s^2/m^2], >= 0, of a second gain that acts
+        while COM_x > 0 (the body ahead of the log: the hip recovers it by
+        flexing, towards the hip's flexion range and, with the foot rolled,
+        the ankle's dorsiflexion range); None: one gain in both directions.
     """
 
     q_com: float = 1e8
     q_com_dot: float = 1e6
     r_tau2: float = 1.0
     c2: float = 0.5
+    q_com_dot_forward: float | None = 5e6
 
     def __post_init__(self) -> None:
         check_fields(self, "q_com", "r_tau2")
         check_fields(self, "q_com_dot", "c2", bound="nonnegative")
+        check_fields(self, "q_com_dot_forward", bound="nonnegative", optional=True)
 
 
 @dataclass(frozen=True)

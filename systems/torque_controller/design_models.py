@@ -141,12 +141,15 @@ class LqrGains:
     case3 : (2, 4) array
         [tau2 - tau2_eq, x_contact_des] = -K [beta_tilde, beta_tilde_dot, COM_x, COM_x_dot].
     constants : ReducedConstants
+    case2_forward : (1, 2) array or None
+        Case 2's gain while COM_x > 0 (Case2Params.q_com_dot_forward); None: ``case2`` there too.
     """
 
     case1: np.ndarray
     case2: np.ndarray
     case3: np.ndarray
     constants: ReducedConstants
+    case2_forward: np.ndarray | None = None
 
 
 def case1_model(k: ReducedConstants) -> tuple[np.ndarray, np.ndarray]:
@@ -313,6 +316,10 @@ def lqr_gains(p: BodyParams, controller: ControllerParams) -> LqrGains:
         )
     a2, b2 = case2_model(k)
     k2, _ = LinearQuadraticRegulator(a2, b2, np.diag([c2.q_com, c2.q_com_dot]), np.array([[c2.r_tau2]]))
+    k2f = None
+    if c2.q_com_dot_forward is not None:
+        q2f = np.diag([c2.q_com, c2.q_com_dot_forward])
+        k2f, _ = LinearQuadraticRegulator(a2, b2, q2f, np.array([[c2.r_tau2]]))
     a3, b3 = case3_model(k)
     k3, _ = LinearQuadraticRegulator(
         a3,
@@ -320,4 +327,4 @@ def lqr_gains(p: BodyParams, controller: ControllerParams) -> LqrGains:
         np.diag([c3.q_beta, c3.q_beta_dot, c3.q_com, c3.q_com_dot]),
         np.diag([c3.r_tau2, c3.r_contact]),
     )
-    return LqrGains(case1=k1, case2=k2, case3=k3, constants=k)
+    return LqrGains(case1=k1, case2=k2, case3=k3, constants=k, case2_forward=k2f)

@@ -37,6 +37,8 @@ force (from ``validity``, the verdict's limits), and every joint in its range.
 
 from __future__ import annotations
 
+from functools import partialmethod
+
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ZeroOrderHold
@@ -62,6 +64,17 @@ from logbalance.systems.torque_controller.foot_angle import (
 from logbalance.systems.torque_controller.joint_torques import JointTorques, torque_bounds
 from logbalance.systems.torque_controller.safety_filter import SafetyFilter
 from logbalance.systems.torque_controller.supervisor import CaseSupervisor
+
+
+class SwitchedController(Diagram):
+    """The Diagram of ``build_switched_controller``, its ports also reached by accessor as Drake's are:
+    ``get_state_input_port()``, ``get_tau_output_port()``, ``get_case_output_port()``,
+    ``get_theta_des_output_port()`` (the ports of the module docstring)."""
+
+    get_state_input_port = partialmethod(Diagram.GetInputPort, "state")
+    get_tau_output_port = partialmethod(Diagram.GetOutputPort, "tau")
+    get_case_output_port = partialmethod(Diagram.GetOutputPort, "case")
+    get_theta_des_output_port = partialmethod(Diagram.GetOutputPort, "theta_des")
 
 
 def build_switched_controller(
@@ -99,7 +112,7 @@ def build_switched_controller(
         "case1_contact_to_theta",
         ContactToFootAngle(body.r, params.theta_des_limit, params.literal_asin_sign, n),
     )
-    case2 = add("case2_lqr", Case2Planner(gains.case2, tau2_eq, n))
+    case2 = add("case2_lqr", Case2Planner(gains.case2, tau2_eq, n, forward_gain=gains.case2_forward))
     nl2 = add("case2_com_to_theta", ComToFootAngle(body.r, params.case2.c2, params.theta_des_limit, n))
     case3 = add("case3_lqr", Case3Planner(gains.case3, tau2_eq, n))
     nl3 = add(
@@ -175,6 +188,7 @@ def build_switched_controller(
     b.ExportOutput(torques.GetOutputPort("tau"), "tau")
     b.ExportOutput(supervisor.GetOutputPort("case"), "case")
     b.ExportOutput(theta_des, "theta_des")
-    diagram = b.Build()
+    diagram = SwitchedController()
+    b.BuildInto(diagram)
     diagram.set_name("switched_controller")
     return diagram
