@@ -179,7 +179,11 @@ def forward_dynamics(
     p : BodyParams
         The body.
     """
-    j = terms(q, p)
+    return _vdot(terms(q, p), v, tau, hip_force, p)
+
+
+def _vdot(j: Terms, v: np.ndarray, tau: np.ndarray, hip_force: np.ndarray, p: BodyParams) -> np.ndarray:
+    """q'' (N, 3) at the Jacobian columns ``j``, as ``dynamics.generic_forward_dynamics``."""
     g = _generalized_force(j, tau, hip_force, p)
     b = _bias(j, v, p)
     return _solve(_mass_matrix(j, p), (g[0] - b[0], g[1] - b[1], g[2] - b[2]))
@@ -225,9 +229,7 @@ def contact_outputs(
         The body.
     """
     j = terms(q, p)
-    g = _generalized_force(j, tau, hip_force, p)
-    b = _bias(j, v, p)
-    vdot = _solve(_mass_matrix(j, p), (g[0] - b[0], g[1] - b[1], g[2] - b[2]))
+    vdot = _vdot(j, v, tau, hip_force, p)
     td, ad, bd = v[:, 0], v[:, 1], v[:, 2]
     tdd, add, bdd = vdot[:, 0], vdot[:, 1], vdot[:, 2]
     a0 = (j.e0 * tdd + j.k0 * td**2, j.e1 * tdd + j.k1 * td**2)
