@@ -139,14 +139,14 @@ def accelerations(q: Any, v: Any, vdot: Any, p: BodyParams) -> tuple[Vec2, Vec2,
     j = _jacobians(q, p)
     td, ad, bd = v[..., 0], v[..., 1], v[..., 2]
     tdd, add, bdd = vdot[..., 0], vdot[..., 1], vdot[..., 2]
-    a0 = (j.e[0] * tdd + j.k[0] * td**2, j.e[1] * tdd + j.k[1] * td**2)
+    a0 = (j.e[0] * tdd + j.k[0] * (td * td), j.e[1] * tdd + j.k[1] * (td * td))
     a1 = (
-        a0[0] + p.l1 * (j.w_a[0] * add - j.u_a[0] * ad**2),
-        a0[1] + p.l1 * (j.w_a[1] * add - j.u_a[1] * ad**2),
+        a0[0] + p.l1 * (j.w_a[0] * add - j.u_a[0] * (ad * ad)),
+        a0[1] + p.l1 * (j.w_a[1] * add - j.u_a[1] * (ad * ad)),
     )
     a2 = (
-        a1[0] + p.l2 * (j.w_b[0] * bdd - j.u_b[0] * bd**2),
-        a1[1] + p.l2 * (j.w_b[1] * bdd - j.u_b[1] * bd**2),
+        a1[0] + p.l2 * (j.w_b[0] * bdd - j.u_b[0] * (bd * bd)),
+        a1[1] + p.l2 * (j.w_b[1] * bdd - j.u_b[1] * (bd * bd)),
     )
     return a0, a1, a2
 

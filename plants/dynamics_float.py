@@ -111,14 +111,14 @@ def _bias(j: Terms, v: np.ndarray, p: BodyParams) -> tuple[np.ndarray, np.ndarra
     """c + g's three rows as ``dynamics.bias`` computes them (the accelerations at q'' = 0)."""
     td, ad, bd = v[:, 0], v[:, 1], v[:, 2]
     zero = np.zeros_like(td)
-    a0 = (j.e0 * zero + j.k0 * td**2, j.e1 * zero + j.k1 * td**2)
+    a0 = (j.e0 * zero + j.k0 * (td * td), j.e1 * zero + j.k1 * (td * td))
     a1 = (
-        a0[0] + p.l1 * (j.wa0 * zero - j.ua0 * ad**2),
-        a0[1] + p.l1 * (j.wa1 * zero - j.ua1 * ad**2),
+        a0[0] + p.l1 * (j.wa0 * zero - j.ua0 * (ad * ad)),
+        a0[1] + p.l1 * (j.wa1 * zero - j.ua1 * (ad * ad)),
     )
     a2 = (
-        a1[0] + p.l2 * (j.wb0 * zero - j.ub0 * bd**2),
-        a1[1] + p.l2 * (j.wb1 * zero - j.ub1 * bd**2),
+        a1[0] + p.l2 * (j.wb0 * zero - j.ub0 * (bd * bd)),
+        a1[1] + p.l2 * (j.wb1 * zero - j.ub1 * (bd * bd)),
     )
     f0 = (p.m0 * a0[0], p.m0 * (a0[1] + p.g))
     f1 = (p.m1 * a1[0], p.m1 * (a1[1] + p.g))
@@ -232,14 +232,14 @@ def contact_outputs(
     vdot = _vdot(j, v, tau, hip_force, p)
     td, ad, bd = v[:, 0], v[:, 1], v[:, 2]
     tdd, add, bdd = vdot[:, 0], vdot[:, 1], vdot[:, 2]
-    a0 = (j.e0 * tdd + j.k0 * td**2, j.e1 * tdd + j.k1 * td**2)
+    a0 = (j.e0 * tdd + j.k0 * (td * td), j.e1 * tdd + j.k1 * (td * td))
     a1 = (
-        a0[0] + p.l1 * (j.wa0 * add - j.ua0 * ad**2),
-        a0[1] + p.l1 * (j.wa1 * add - j.ua1 * ad**2),
+        a0[0] + p.l1 * (j.wa0 * add - j.ua0 * (ad * ad)),
+        a0[1] + p.l1 * (j.wa1 * add - j.ua1 * (ad * ad)),
     )
     a2 = (
-        a1[0] + p.l2 * (j.wb0 * bdd - j.ub0 * bd**2),
-        a1[1] + p.l2 * (j.wb1 * bdd - j.ub1 * bd**2),
+        a1[0] + p.l2 * (j.wb0 * bdd - j.ub0 * (bd * bd)),
+        a1[1] + p.l2 * (j.wb1 * bdd - j.ub1 * (bd * bd)),
     )
     fx = p.m0 * a0[0] + p.m1 * a1[0] + p.m2 * a2[0] - hip_force[..., 0]
     fy = p.m0 * (a0[1] + p.g) + p.m1 * (a1[1] + p.g) + p.m2 * (a2[1] + p.g) - hip_force[..., 1]
