@@ -82,7 +82,8 @@ def criterion_section(doc: Doc, parts: Parts, manifest: dict[str, Any]) -> None:
 
 
 def _float_or(value: Any, default: float | None) -> float | None:
-    return float(value) if isinstance(value, int | float) and not isinstance(value, bool) else default
+    number = vd.as_number(value)
+    return default if number is None else number
 
 
 def _sensitivity_table(doc: Doc, parts: Parts, manifest: dict[str, Any]) -> None:
@@ -119,9 +120,9 @@ def _friction(parts: Parts, manifest: dict[str, Any]) -> tuple[float | pd.Series
     for key in ("validity.mu", "body.mu"):
         if key in parts.rows:
             return parts.rows[key].astype(float), f"the swept {key} of each run"
-        value = lookup(manifest, key)
-        if isinstance(value, int | float) and not isinstance(value, bool):
-            return float(value), f"the manifest's {key}"
+        value = vd.as_number(lookup(manifest, key))
+        if value is not None:
+            return value, f"the manifest's {key}"
     return ValidityLimits.mu, f"the default {ValidityLimits.mu:g}"
 
 

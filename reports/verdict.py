@@ -110,7 +110,7 @@ def spec_value(manifest: dict[str, Any], rows: pd.DataFrame, key: str) -> tuple[
     return None, "missing"
 
 
-def _number(value: Any) -> float | None:
+def as_number(value: Any) -> float | None:
     """value as a float if it is a real number (numpy's too), else None; a bool is not a number here."""
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
         return None
@@ -145,7 +145,7 @@ def _ranges_text(value: Any, source: str) -> str:
     if isinstance(value, dict):
         default = dataclasses.asdict(JointRanges())
         same = set(value) <= set(default) and all(
-            _number(v) is not None and math.isclose(float(v), default[k], abs_tol=1e-12)
+            as_number(v) is not None and math.isclose(float(v), default[k], abs_tol=1e-12)
             for k, v in value.items()
         )
         return "the anatomical joint ranges" if same else "the joint ranges of validity.joint_ranges"
@@ -155,7 +155,7 @@ def _ranges_text(value: Any, source: str) -> str:
 def _bound_text(value: Any, source: str, name: str, default: float, fmt: str) -> str:
     if source == "per run":
         return fmt.format(f"each run's validity.{name}").replace(" N", "")
-    number = _number(value)
+    number = as_number(value)
     return fmt.format(f"{number if number is not None else default:g}")
 
 
@@ -233,12 +233,12 @@ def lead_criterion(manifest: dict[str, Any], rows: pd.DataFrame) -> Criterion:
 def _same(value: Any, want: Any) -> bool:
     if isinstance(want, str):
         return isinstance(value, str) and value == want
-    number = _number(value)
+    number = as_number(value)
     return number is not None and math.isclose(number, float(want), rel_tol=1e-9, abs_tol=1e-12)
 
 
 def _shown(value: Any) -> str:
-    number = _number(value)
+    number = as_number(value)
     return f"{number:g}" if number is not None else str(value)
 
 

@@ -224,16 +224,17 @@ def run_study(
     kind = study_kind(spec.settings.kind)
     task = task or kind.run_chunk
     begun = time.perf_counter()
-    made_by = chunk_provenance(spec.identity())
+    identity = spec.identity()  # a hash of the resolved spec: computed once per run
+    made_by = chunk_provenance(identity)
     with study_lock(out):  # one run at a time in out, from before anything there is read
-        _mend_manifest(out, spec, force=force)
-        old = open_directory(out, identity=spec.identity(), chunk_size=spec.settings.chunk_size, force=force)
+        _mend_manifest(out, spec, identity, force=force)
+        old = open_directory(out, identity=identity, chunk_size=spec.settings.chunk_size, force=force)
         plan = plan_chunks(spec)
         remove_temporaries(out)
         done = finished(out, plan, made_by, _say)
         executor = executor or LocalExecutor()
         session = layout.new_session(executor.name, executor.workers)
-        manifest = old or _new_manifest(spec)
+        manifest = old or _new_manifest(spec, identity)
         layout.begin_session(manifest, session)
         layout.write_manifest(out / MANIFEST, manifest)
         try:
@@ -275,7 +276,7 @@ def _say(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
-def _new_manifest(spec: StudySpec) -> dict[str, Any]:
+def _new_manifest(spec: StudySpec, identity: str) -> dict[str, Any]:
     """The manifest of a fresh study of ``spec``."""
     return layout.new_manifest(
         name=spec.settings.name,
@@ -283,13 +284,13 @@ def _new_manifest(spec: StudySpec) -> dict[str, Any]:
         spec_text=spec.text,
         spec_given=spec.data,
         resolved=spec.resolved(),
-        identity=spec.identity(),
+        identity=identity,
         seed=spec.settings.seed,
         chunk_size=spec.settings.chunk_size,
     )
 
 
-def _mend_manifest(out: Path, spec: StudySpec, *, force: bool) -> None:
+def _mend_manifest(out: Path, spec: StudySpec, identity: str, *, force: bool) -> None:
     """Rebuild a damaged DIR/manifest.json from ``spec`` if the chunks in ``out`` are its study's.
 
     A damaged manifest beside chunks none of which is this study's is refused
@@ -301,7 +302,7 @@ def _mend_manifest(out: Path, spec: StudySpec, *, force: bool) -> None:
     if why is None:
         return
     records = chunk_records(out)
-    ours = [r for r in records if r.get("identity") == spec.identity()]
+    ours = [r for r in records if r.get("identity") == identity]
     if records and not ours:
         if force:
             return
@@ -309,7 +310,7 @@ def _mend_manifest(out: Path, spec: StudySpec, *, force: bool) -> None:
             f"{path}: the manifest is damaged ({why}) and none of the {len(records)} chunks in {out} "
             f"is this study's; pass --force to discard them, or choose another --out"
         )
-    layout.write_manifest(path, _new_manifest(spec))
+    layout.write_manifest(path, _new_manifest(spec, identity))
     _say(
         f"{path}: the manifest was damaged ({why}); rebuilt from {spec.source} "
         f"and the {len(ours)} chunk{'s' if len(ours) != 1 else ''} of this study in {out}"
