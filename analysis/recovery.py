@@ -88,6 +88,30 @@ def find_recovery(
     com_x0: float,
     *,
     body: BodyParams = BodyParams(),
+    **options: Any,
+) -> RecoveryResult:
+    """Search for a torque history that brings a rigid lean back to the equilibrium at rest.
+
+    The lean is ``plants.initial_conditions.rigid_lean(com_x0, body)``; everything else is
+    ``find_recovery_from_state``'s.
+
+    Parameters
+    ----------
+    com_x0 : float
+        COM_x at t = 0 [m] of the lean.
+    body : BodyParams
+        The body.
+    **options
+        ``find_recovery_from_state``'s keyword arguments (limits, ranges, mu, horizon, knots, ...).
+    """
+    return find_recovery_from_state(rigid_lean(com_x0, body), body=body, com_x0=com_x0, **options)
+
+
+def find_recovery_from_state(
+    x0: np.ndarray,
+    *,
+    body: BodyParams = BodyParams(),
+    com_x0: float | None = None,
     limits: TorqueLimits = EdgeSearch.limits,
     ranges: JointRanges = JointRanges(),
     mu: float = ValidityLimits.mu,
@@ -103,13 +127,18 @@ def find_recovery(
     max_refinements: int = 4,
     solver_options: dict[str, float | int | str] | None = None,
 ) -> RecoveryResult:
-    """Search for a torque history that brings a rigid lean back to the equilibrium at rest.
+    """Search for a torque history that brings the body from state x0 to the equilibrium at rest.
 
     Parameters
     ----------
-    com_x0 : float
-        COM_x at t = 0 [m] of the lean (``plants.initial_conditions.rigid_lean``).
-    body, limits, ranges
+    x0 : array (6,)
+        The state at t = 0 [theta, alpha, beta, rates] [rad, rad/s]: a lean, or the state a
+        simulated run reached (e.g. at the end of a kick).
+    body : BodyParams
+        The body.
+    com_x0 : float or None
+        The COM_x [m] recorded with the result; None: x0's own COM_x.
+    limits, ranges
         The body, the torque limits and the joint ranges (with the foot tilt).
     mu : float
         Friction coefficient [1]: every knot and midpoint keeps |F_t| <= mu F_n.
@@ -155,7 +184,11 @@ def find_recovery(
             f"JointRanges.foot_tilt_max = {ranges.foot_tilt_max!r} rad reaches the edge of the foot "
             f"or the singular foot angle l0 / r = {body.theta_singular!r} rad"
         )
-    x0 = rigid_lean(com_x0, body)
+    x0 = np.asarray(x0, dtype=float)
+    if x0.shape != (6,):
+        raise ValueError(f"x0 has shape {x0.shape}: expected (6,)")
+    if com_x0 is None:
+        com_x0 = float(dynamics.com(x0[:3], x0[3:], body)[0])
     common = dict(com_x0=float(com_x0), horizon=float(horizon))
     eq = dynamics.equilibrium(body)
     if not limits.admits(eq.tau):

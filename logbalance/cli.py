@@ -190,20 +190,35 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 def _cmd_replay(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from logbalance.reports.replay import replay
+    from logbalance.reports.replay import replay, replay_all
 
     if not Path(args.file).is_file():
         raise UsageError(f"{args.file}: no such MCAP log")
     if args.sto is not None:
         check_output_dir("--sto", args.sto)
     out = Path(args.out or Path(args.file).with_suffix(".png"))
-    replay(args.file, out, scenario=args.scenario)
-    print(f"wrote {out}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if args.scenario is None:
+        figures = replay_all(args.file, out)
+    else:
+        figures = [replay(args.file, out, scenario=args.scenario)]
+    print(f"wrote {len(figures)} figure{'s' if len(figures) != 1 else ''}: {', '.join(map(str, figures))}")
     if args.sto is not None:
         from logbalance.results.opensim_sto import export_log
 
         written = export_log(args.file, args.sto, scenario=args.scenario)
         print(f"wrote {len(written)} OpenSim .sto file{'s' if len(written) != 1 else ''} into {args.sto}")
+    return 0
+
+
+def _cmd_compare_plants(args: argparse.Namespace) -> int:
+    from logbalance.reports.twin_crosscheck import write_crosscheck
+
+    for given in (args.reduced, args.twin):
+        if not Path(given).is_dir():
+            raise UsageError(f"{given}: no such study directory (write one with `logbalance run`)")
+    check_output_dir("--out", str(Path(args.out).parent))
+    print(f"wrote {write_crosscheck(args.reduced, args.twin, args.out)}")
     return 0
 
 
@@ -299,7 +314,7 @@ def _add_run_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``logbalance`` parser: one subcommand per verb (run, report, animate, replay)."""
+    """The ``logbalance`` parser: one subcommand per verb (run, report, animate, replay, compare-plants)."""
     parser = argparse.ArgumentParser(
         prog="logbalance",
         description="Verification and batch studies of a human balancing on a log, on Drake.",
@@ -328,10 +343,15 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("--out", metavar="FILE.html", help="output file (default: DIR/animation_ID.html)")
     animate.set_defaults(func=_cmd_animate)
 
-    replay = sub.add_parser("replay", help="re-plot a run from an MCAP log alone")
+    replay = sub.add_parser("replay", help="re-plot the runs of an MCAP log from the log alone")
     replay.add_argument("file", metavar="FILE.mcap")
-    replay.add_argument("--scenario", type=int, help="scenario id (default: the first in the log)")
-    replay.add_argument("--out", metavar="FILE.png", help="output figure (default: FILE.png)")
+    replay.add_argument("--scenario", type=int, help="scenario id (default: every scenario of the log)")
+    replay.add_argument(
+        "--out",
+        metavar="OUT.png",
+        help="the figure with --scenario; without, OUT_scenario_ID.png for every scenario "
+        "(default OUT: FILE.png beside the log)",
+    )
     replay.add_argument(
         "--sto",
         metavar="DIR",
@@ -339,6 +359,17 @@ def build_parser() -> argparse.ArgumentParser:
         "of the log, or for --scenario's alone",
     )
     replay.set_defaults(func=_cmd_replay)
+
+    compare = sub.add_parser(
+        "compare-plants",
+        help="cross-check a study run on the reduced model against the same scenarios on the twin",
+    )
+    compare.add_argument(
+        "reduced", metavar="DIR_REDUCED", help='a study directory, [plant] model = "reduced"'
+    )
+    compare.add_argument("twin", metavar="DIR_TWIN", help='the same scenarios, [plant] model = "multibody"')
+    compare.add_argument("--out", metavar="FILE.md", required=True, help="the markdown report to write")
+    compare.set_defaults(func=_cmd_compare_plants)
     return parser
 
 

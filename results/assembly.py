@@ -20,6 +20,7 @@ import pyarrow as pa
 from logbalance.plants.body_params import BodyParams
 from logbalance.results.atomic import atomic_output
 from logbalance.results.chunks import PlannedChunk
+from logbalance.results.foxglove_layout import write_layout
 from logbalance.results.mcap_log import read_mcap, write_mcap
 from logbalance.results.schema import ERROR, SCENARIO, conform
 from logbalance.results.study_files import (
@@ -160,4 +161,5 @@ def write_study(out: Path, study: Assembled) -> list[Path]:
     frames = study.trajectories
     if frames and len({json.dumps(f.attrs["body"], sort_keys=True) for f in frames}) == 1:
         written.append(write_mcap(out / TRAJECTORIES, frames, BodyParams(**frames[0].attrs["body"])))
+        written.append(write_layout(out / TRAJECTORIES))
     return written

@@ -15,6 +15,7 @@ from typing import Any
 
 from logbalance.plants.validation import InputError
 from logbalance.results import manifest as layout
+from logbalance.results.foxglove_layout import layout_path
 from logbalance.results.study_files import CHUNKS, MANIFEST, RESULTS, TRAJECTORIES, TRAJECTORY_CHUNKS
 
 
@@ -43,6 +44,7 @@ def discard(out: Path) -> None:
                 (out / f"{p.name}.parquet").unlink(missing_ok=True)
     for name in (RESULTS, MANIFEST, TRAJECTORIES):
         (out / name).unlink(missing_ok=True)
+    layout_path(out / TRAJECTORIES).unlink(missing_ok=True)
 
 
 def refuse_non_directory(out: Path) -> None:

@@ -22,11 +22,10 @@ from ``descriptor_pb2`` (no generated code to keep in step) and every message
 embeds its schema, so the log decodes without this module. ``State.t`` keeps
 the exact simulation time, which integer nanoseconds would round.
 
-The scene (see ``logbalance.plants.geometry`` for the frames: the paper's plane
-is the world x-z plane, z up) has seven entities per update: the log
-(cylinder), the foot (line heel to toe), the leg and torso (lines) and the
-masses m0, m1, m2 (spheres). It is sampled every ``scene_period`` seconds, as
-a viewer needs no more than its frame rate.
+The scene channel's SceneUpdates (the stick figure, its COM and the forces on it) are
+``results.foxglove_scene``'s, sampled every ``scene_period`` seconds, as a viewer
+needs no more than its frame rate (a kick shorter than that may fall between
+two samples). ``results.foxglove_layout`` writes a Foxglove layout for a log.
 
 A metadata record "logbalance" holds the body parameters (JSON) and the
 scenario ids in their order, which ``read_mcap`` restores into
@@ -46,29 +45,19 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
-from foxglove_schemas_protobuf.Color_pb2 import Color
-from foxglove_schemas_protobuf.CylinderPrimitive_pb2 import CylinderPrimitive
-from foxglove_schemas_protobuf.LinePrimitive_pb2 import LinePrimitive
-from foxglove_schemas_protobuf.Point3_pb2 import Point3
-from foxglove_schemas_protobuf.Pose_pb2 import Pose
-from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
-from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
-from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
-from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
-from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf.message import DecodeError
-from google.protobuf.timestamp_pb2 import Timestamp
 from mcap.exceptions import EndOfFile, InvalidMagic, McapError
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.writer import Writer
 
-from logbalance.plants import geometry as scene
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import COM_NAMES, CONTACT_NAMES, STATE_NAMES
 from logbalance.plants.validation import InputError
 from logbalance.results.atomic import atomic_output
+from logbalance.results.foxglove_scene import SCENE_ENTITIES as SCENE_ENTITIES  # re-exported
+from logbalance.results.foxglove_scene import scene_points, scene_update
 from logbalance.systems.loop.simulation import TRAJECTORY_COLUMNS  # the producer owns the contract
 
 #: channel name -> (protobuf message name, the DataFrame columns it carries, in order).
@@ -84,8 +73,6 @@ CHANNELS: dict[str, tuple[str, tuple[str, ...]]] = {
 #: Columns stored as integers; all others are doubles.
 INTEGER_COLUMNS = frozenset({"case"})
 SCENE_CHANNEL = "scene"
-#: Entity ids of every SceneUpdate, in order.
-SCENE_ENTITIES = ("log", "foot", "leg", "torso", "m0", "m1", "m2")
 METADATA_NAME = "logbalance"
 PROTO_PACKAGE = "logbalance"
 _TOPIC = re.compile(r"^/scenario_(\d+)/(\w+)$")
@@ -162,73 +149,6 @@ def _check_trajectory(df: pd.DataFrame, sid: int, body: BodyParams) -> None:
         raise ValueError(f"scenario {sid}: attrs['body'] differs from the body given to write_mcap")
 
 
-def _rgba(name: str) -> Color:
-    r, g, b, a = scene.COLORS[name]
-    return Color(r=r, g=g, b=b, a=a)
-
-
-def _point(xyz: np.ndarray) -> Point3:
-    return Point3(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2]))
-
-
-def _pose(xyz: Sequence[float] = (0.0, 0.0, 0.0), quaternion: Any = None) -> Pose:
-    w, x, y, z = (1.0, 0.0, 0.0, 0.0) if quaternion is None else quaternion
-    return Pose(
-        position=Vector3(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2])),
-        orientation=Quaternion(x=x, y=y, z=z, w=w),
-    )
-
-
-def _line(name: str, points: Sequence[np.ndarray], thickness: float) -> LinePrimitive:
-    return LinePrimitive(
-        type=LinePrimitive.LINE_STRIP,
-        pose=_pose(),
-        thickness=thickness,
-        scale_invariant=False,
-        points=[_point(p) for p in points],
-        color=_rgba(name),
-    )
-
-
-def scene_update(points: dict[str, np.ndarray], body: BodyParams, stamp_ns: int) -> SceneUpdate:
-    """One SceneUpdate of the stick figure.
-
-    Parameters
-    ----------
-    points : dict of str to ndarray
-        The figure's points [m], world frame, as ``scene.stick_figure`` gives them for one q.
-    body : BodyParams
-        The body (the log's radius, the masses' sizes).
-    stamp_ns : int
-        The update's time stamp [ns].
-    """
-    stamp = Timestamp()
-    stamp.FromNanoseconds(stamp_ns)
-    q_log = scene.log_rotation().ToQuaternion()
-    log = CylinderPrimitive(
-        pose=_pose(quaternion=(q_log.w(), q_log.x(), q_log.y(), q_log.z())),
-        size=Vector3(x=2 * body.r, y=2 * body.r, z=scene.LOG_LENGTH),
-        # proto3 defaults these to 0, which Foxglove draws as a cone of no radius.
-        bottom_scale=1.0,
-        top_scale=1.0,
-        color=_rgba("log"),
-    )
-    primitives: dict[str, dict[str, list]] = {
-        "log": {"cylinders": [log]},
-        "foot": {"lines": [_line("foot", [points["heel"], points["toe"]], scene.FOOT_THICKNESS)]},
-        "leg": {"lines": [_line("leg", [points["ankle"], points["hip"]], 2 * scene.LEG_RADIUS)]},
-        "torso": {"lines": [_line("torso", [points["hip"], points["head"]], 2 * scene.TORSO_RADIUS)]},
-    }
-    for name, where, mass in (("m0", "ankle", body.m0), ("m1", "hip", body.m1), ("m2", "head", body.m2)):
-        d = 2 * scene.mass_radius(mass)
-        sphere = SpherePrimitive(pose=_pose(points[where]), size=Vector3(x=d, y=d, z=d), color=_rgba(name))
-        primitives[name] = {"spheres": [sphere]}
-    entities = [
-        SceneEntity(timestamp=stamp, frame_id="world", id=name, **primitives[name]) for name in SCENE_ENTITIES
-    ]
-    return SceneUpdate(entities=entities)
-
-
 def _scene_rows(t: np.ndarray, period: float) -> np.ndarray:
     """Indices of the first row in each ``period``-long bin of t (every row if period <= 0)."""
     if period <= 0 or t.size == 0:
@@ -252,8 +172,7 @@ def _prepare(sid: int, df: pd.DataFrame, body: BodyParams, scene_period: float) 
         c: df[c].to_numpy(np.int64 if c in INTEGER_COLUMNS else float).tolist() for c in TRAJECTORY_COLUMNS
     }
     rows = _scene_rows(t, scene_period)
-    q = df[list(STATE_NAMES[:3])].to_numpy(float)[rows]
-    figure = scene.stick_figure(q, body)
+    figure = scene_points(df.iloc[rows], body)
     points = {int(i): {name: xyz[k] for name, xyz in figure.items()} for k, i in enumerate(rows)}
     return _Scenario(sid, values, np.round(t * 1e9).astype(np.int64).tolist(), points)
 

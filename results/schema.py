@@ -11,12 +11,24 @@ kind's own columns. One rule for the dtypes of every chunk, so chunks
 assemble into one table: flags are pandas' nullable ``boolean`` (NA on an
 error row), integer metrics nullable ``Int64``, ``stabilized`` a plain bool
 (False on an error row), ``fall_reason`` a string ("error" on an error row).
+
+Optional columns, present only where the study computes them: a simulation
+on the MultibodyPlant twin (``[plant] model = "multibody"``) adds
+TWIN_EVENT_COLUMNS, the fall monitor's measured contact events (float64:
+largest slip distance [m], first slip time [s], time without contact [s],
+first lift-off time [s]; a time NaN where the event did not happen); a
+reduced-model study has none of them.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+
+from logbalance.systems.loop.simulation import TWIN_EVENT_COLUMNS
+
+#: The optional columns of a study on the MultibodyPlant twin (module docstring).
+OPTIONAL_COLUMNS: tuple[str, ...] = TWIN_EVENT_COLUMNS
 
 #: Column of a row's error message ("" if none).
 ERROR = "error"

@@ -19,6 +19,13 @@ run is still there and ends the worker once it is not (the run died, by
 A run that is interrupted (Ctrl-C, or SIGTERM raised as ``KeyboardInterrupt``
 by the command line) terminates its workers instead of waiting for the chunks
 they hold.
+
+Progress within a chunk: ``run(..., progress=f)`` calls f(index, t, horizon)
+in the caller's thread with the simulated time t [s] of a chunk's run (the
+item's ``index``), as ``systems.loop.simulation.simulated_time`` reports it.
+A local worker puts these on a queue to the run, which the run reads every
+``PROGRESS_POLL`` s while it waits; a message lost or late only shows late.
+The Dask executor reports finished chunks only.
 """
 
 from __future__ import annotations
@@ -29,12 +36,20 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
 
 from logbalance.plants.validation import InputError
+from logbalance.studies.progress_channel import (
+    Link,
+    ProgressCallback,
+    keep_queue,
+    submit_task,
+    wait_reporting,
+    with_sink,
+)
 
 #: Executor names of the command line.
 EXECUTORS = ("local", "dask", "serial")
@@ -132,6 +147,21 @@ def watch_run(run: int) -> None:
     threading.Thread(target=watch, name="logbalance-run-watch", daemon=True).start()
 
 
+def start_worker(run: int, progress: Any = None) -> None:
+    """The initializer of every local worker: ``watch_run(run)``; keep ``progress`` to report on.
+
+    Parameters
+    ----------
+    run : int
+        The process id of the run that started the worker.
+    progress : multiprocessing queue, optional
+        Where its tasks put their progress messages (``progress_channel.tracked``).
+    """
+    watch_run(run)
+    if progress is not None:
+        keep_queue(progress)
+
+
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
     """Shut ``pool`` down without waiting for its chunks: cancel what is queued, terminate its workers."""
     processes = list((getattr(pool, "_processes", None) or {}).values())  # before shutdown forgets them
@@ -160,12 +190,26 @@ class SerialExecutor:
     def close(self) -> None:
         """Nothing to release."""
 
-    def run(self, task: Callable[[Any, Any], Any], payload: Any, items: Iterable[Any]) -> Iterator[Outcome]:
-        """Yield the Outcome of task(payload, item) for each of ``items``, retrying a failure once."""
+    def run(
+        self,
+        task: Callable[[Any, Any], Any],
+        payload: Any,
+        items: Iterable[Any],
+        progress: ProgressCallback | None = None,
+    ) -> Iterator[Outcome]:
+        """Yield the Outcome of task(payload, item) for each of ``items``, retrying a failure once.
+
+        ``progress``, if given, hears each chunk's simulated time as it runs (the module docstring).
+        """
         for item in items:
+            index = getattr(item, "index", None)
             for attempt in (1, 2):
                 try:
-                    outcome = Outcome(item, task(payload, item), "", attempt)
+                    if progress is None:
+                        result = task(payload, item)
+                    else:
+                        result = with_sink(lambda t, h, i=index: progress(i, t, h), task, payload, item)
+                    outcome = Outcome(item, result, "", attempt)
                     break
                 except Exception as err:  # a failed chunk is retried, then recorded, never raised
                     outcome = Outcome(item, None, describe(err), attempt)
@@ -195,10 +239,10 @@ class LocalExecutor:
         self._context = multiprocessing.get_context(start_method)
         self._run = os.getpid()
 
-    def _pool(self, workers: int) -> ProcessPoolExecutor:
-        """A pool of ``workers`` processes, each watching this process (``watch_run``)."""
+    def _pool(self, workers: int, progress: Any = None) -> ProcessPoolExecutor:
+        """A pool of ``workers`` processes, each watching this process, reporting on ``progress``."""
         return ProcessPoolExecutor(
-            workers, mp_context=self._context, initializer=watch_run, initargs=(self._run,)
+            workers, mp_context=self._context, initializer=start_worker, initargs=(self._run, progress)
         )
 
     def __enter__(self) -> LocalExecutor:
@@ -210,20 +254,34 @@ class LocalExecutor:
     def close(self) -> None:
         """Nothing held between runs: each run's pool is shut down when it ends."""
 
-    def run(self, task: Callable[[Any, Any], Any], payload: Any, items: Iterable[Any]) -> Iterator[Outcome]:
-        """Yield an Outcome of task(payload, item) per one of ``items`` as they finish on the workers."""
-        pending = deque(items)
-        while pending:
-            suspects = yield from self._pass(task, payload, pending)
-            for item, attempts in suspects:
-                yield self._alone(task, payload, item, attempts + 1)
+    def run(
+        self,
+        task: Callable[[Any, Any], Any],
+        payload: Any,
+        items: Iterable[Any],
+        progress: ProgressCallback | None = None,
+    ) -> Iterator[Outcome]:
+        """Yield an Outcome of task(payload, item) per one of ``items`` as they finish on the workers.
 
-    def _pass(self, task, payload, pending: deque) -> Iterator[Outcome]:
+        ``progress``, if given, hears each chunk's simulated time as it runs (the module docstring).
+        """
+        pending = deque(items)
+        link = Link(self._context.Queue(), progress) if progress is not None else None
+        try:
+            while pending:
+                suspects = yield from self._pass(task, payload, pending, link)
+                for item, attempts in suspects:
+                    yield self._alone(task, payload, item, attempts + 1, link)
+        finally:
+            if link is not None:
+                link.queue.close()
+
+    def _pass(self, task, payload, pending: deque, link: Link | None) -> Iterator[Outcome]:
         """Run items from ``pending`` until none is left or the pool breaks; return those in flight then.
 
         The returned items, with their attempts so far, are to be retried alone.
         """
-        pool = self._pool(self.workers)
+        pool = self._pool(self.workers, link and link.queue)
         # At most one item per worker in flight: when a worker dies, the items it may have
         # killed are exactly those running, and a finished item is written before more start.
         running: dict[Future, tuple[Any, int]] = {}
@@ -232,7 +290,7 @@ class LocalExecutor:
 
         def submit(item: Any, attempt: int) -> bool:
             try:
-                running[pool.submit(task, payload, item)] = (item, attempt)
+                running[submit_task(pool, task, payload, item, link)] = (item, attempt)
                 return True
             except BrokenProcessPool:  # a worker died since the last look
                 return False
@@ -246,7 +304,7 @@ class LocalExecutor:
                         broken = True
                 if not running:
                     break
-                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                done = wait_reporting(running, link)
                 for future in done:
                     item, attempt = running.pop(future)
                     try:
@@ -269,11 +327,13 @@ class LocalExecutor:
         pool.shutdown(wait=True)
         return suspects
 
-    def _alone(self, task, payload, item, attempt: int) -> Outcome:
+    def _alone(self, task, payload, item, attempt: int, link: Link | None) -> Outcome:
         """The last attempt of an item that was in flight when a worker died, in a process of its own."""
-        pool = self._pool(1)
+        pool = self._pool(1, link and link.queue)
         try:
-            outcome = Outcome(item, pool.submit(task, payload, item).result(), "", attempt)
+            future = submit_task(pool, task, payload, item, link)
+            wait_reporting({future: item}, link)
+            outcome = Outcome(item, future.result(), "", attempt)
         except Exception as err:  # recorded as the chunk's error, not raised
             outcome = Outcome(item, None, describe(err), attempt)
         except BaseException:  # interrupted: do not wait for the chunk
@@ -369,8 +429,17 @@ class DaskExecutor:
         if self._own:
             self.client.close()
 
-    def run(self, task: Callable[[Any, Any], Any], payload: Any, items: Iterable[Any]) -> Iterator[Outcome]:
-        """Yield an Outcome of task(payload, item) per one of ``items`` as the cluster finishes them."""
+    def run(
+        self,
+        task: Callable[[Any, Any], Any],
+        payload: Any,
+        items: Iterable[Any],
+        progress: ProgressCallback | None = None,
+    ) -> Iterator[Outcome]:
+        """Yield an Outcome of task(payload, item) per one of ``items`` as the cluster finishes them.
+
+        ``progress`` is accepted and not called: a cluster's chunks report when they finish.
+        """
         from distributed import as_completed
 
         token = os.urandom(4).hex()

@@ -2,7 +2,9 @@
 
 After a study has run, the first N stabilized and the first N fallen scenarios
 (by scenario id) are simulated again, recording, and written with the
-trajectories the spec itself asked for into DIR/trajectories.mcap. A scenario
+trajectories the spec itself asked for into DIR/trajectories.mcap, with a
+Foxglove layout for its first scenario beside it
+(``results.foxglove_layout.write_layout``). A scenario
 is fully determined by the spec and its id, and its numbers do not depend on
 its batch, so the rerun is the same run.
 """
@@ -14,6 +16,7 @@ from pathlib import Path
 import pandas as pd
 
 from logbalance.plants.validation import InputError
+from logbalance.results.foxglove_layout import write_layout
 from logbalance.results.mcap_log import read_mcap, write_mcap
 from logbalance.results.study_files import RESULTS, TRAJECTORIES
 from logbalance.studies.chunk import MIN_BATCH_SIZE, Chunk
@@ -40,6 +43,8 @@ def chosen_scenarios(results: pd.DataFrame, n: int) -> list[int]:
 
 def record_outcomes(spec: StudySpec, out: str | Path, n: int) -> Path | None:
     """Record the trajectories of chosen_scenarios(DIR/results.parquet, n) into DIR/trajectories.mcap.
+
+    Its Foxglove layout, for the log's first scenario, goes beside it.
 
     Parameters
     ----------
@@ -84,4 +89,6 @@ def record_outcomes(spec: StudySpec, out: str | Path, n: int) -> Path | None:
     if path.is_file():  # keep what the spec recorded
         for frame in read_mcap(path):
             frames.setdefault(int(frame.attrs["scenario"]), frame)
-    return write_mcap(path, [frames[i] for i in sorted(frames)], body)
+    write_mcap(path, [frames[i] for i in sorted(frames)], body)
+    write_layout(path, min(frames))
+    return path

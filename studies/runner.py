@@ -14,13 +14,12 @@ different study on it is refused unless forced.
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 import pandas as pd
 
@@ -47,6 +46,7 @@ from logbalance.results.study_files import MANIFEST, RESULTS
 from logbalance.studies.chunk import MIN_BATCH_SIZE, Chunk, ChunkResult
 from logbalance.studies.executors import LocalExecutor, Outcome
 from logbalance.studies.kinds import StudyKind, study_kind
+from logbalance.studies.progress import Progress, Silent, chunk_seconds
 from logbalance.studies.simulation_study import run_chunk
 from logbalance.studies.spec import StudySpec
 
@@ -78,66 +78,6 @@ def plan_chunks(spec: StudySpec) -> list[Chunk]:
         for start in range(0, len(ids), size):
             chunks.append(Chunk(len(chunks), tuple(ids[start : start + size]), batch))
     return chunks
-
-
-class Progress:
-    """A tqdm bar with an ETA on a terminal; plain lines at most every ``interval`` s otherwise (CI logs).
-
-    Parameters
-    ----------
-    total : int
-        Runs of the study.
-    done : int
-        Runs already done (resumed).
-    stream : text stream, optional
-        Where to write; default stderr.
-    interval : float
-        Least seconds between two plain lines.
-    """
-
-    def __init__(self, total: int, done: int, *, stream: TextIO | None = None, interval: float = 10.0):
-        self.stream = stream or sys.stderr
-        self.total, self.done, self.start_done = total, done, done
-        self.start = self.last = time.monotonic()
-        self.interval = interval
-        self.bar = None
-        if self.stream.isatty():
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=total, initial=done, unit="run", file=self.stream, dynamic_ncols=True)
-
-    def update(self, runs: int) -> None:
-        """Count ``runs`` more runs done; show them if it is time."""
-        self.done += runs
-        if self.bar is not None:
-            self.bar.update(runs)
-            return
-        now_ = time.monotonic()
-        if now_ - self.last < self.interval and self.done < self.total:
-            return
-        self.last = now_
-        elapsed = now_ - self.start
-        rate = (self.done - self.start_done) / elapsed if elapsed > 0 else 0.0
-        eta = (self.total - self.done) / rate if rate > 0 else math.inf
-        percent = 100.0 * self.done / max(self.total, 1)
-        print(
-            f"{self.done}/{self.total} runs ({percent:.0f}%), {elapsed:.0f} s elapsed, ETA {eta:.0f} s",
-            file=self.stream,
-            flush=True,
-        )
-
-    def close(self) -> None:
-        """Close the bar, if any."""
-        if self.bar is not None:
-            self.bar.close()
-
-
-class _Silent:
-    def update(self, runs: int) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
 
 
 @dataclass
@@ -248,9 +188,14 @@ def run_study(
                     flush=True,
                 )
             reporter = (
-                Progress(spec.n_scenarios, sum(len(c.scenarios) for c in plan if c.index in done))
+                Progress(
+                    spec.n_scenarios,
+                    sum(len(c.scenarios) for c in plan if c.index in done),
+                    seconds=chunk_seconds(spec, plan) if kind.name == "simulation" else None,
+                    finished=done,
+                )
                 if progress
-                else _Silent()
+                else Silent()
             )
             try:
                 study, records = _run_and_read(
@@ -327,7 +272,7 @@ def _run_and_read(
     task: Callable[[StudySpec, Chunk], ChunkResult],
     session: dict[str, Any],
     made_by: dict[str, Any],
-    reporter: Progress | _Silent,
+    reporter: Progress | Silent,
     on_chunk: Callable[[dict[str, Any]], None] | None,
 ) -> tuple[Assembled, list[dict[str, Any]]]:
     """Run ``todo``, check every chunk and read the study; run again the chunks that fail, a few times.
@@ -336,10 +281,11 @@ def _run_and_read(
     StudyDirectoryError if chunks still fail after CHECK_ROUNDS runs.
     """
     for _ in range(CHECK_ROUNDS):
-        for outcome in executor.run(task, spec, todo):
+        listen = reporter.advance if isinstance(reporter, Progress) else None
+        for outcome in executor.run(task, spec, todo, progress=listen):
             record = _store(out, spec, kind, outcome, session["id"], made_by)
             session["chunks_run"] += 1
-            reporter.update(record["count"])
+            reporter.update(record["count"], record["index"])
             if on_chunk is not None:
                 on_chunk(record)
         records = trusted(out, plan, made_by, _say)

@@ -76,6 +76,7 @@ def simulator_for(p: Any, batch_size: int, max_kicks: int) -> tuple[BatchSimulat
                 integrator=p.integrator,
                 stabilization=p.stabilization,
                 muscles=p.muscles,
+                twin=p.twin,
             )
             _SIMULATORS[key] = (simulator, threading.Lock())
         return _SIMULATORS[key]

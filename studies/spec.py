@@ -24,6 +24,10 @@ nested tables for nested dataclasses::
     [muscles]                 # MuscleControl
     enabled = false           # true: the plant is driven by MuscleActuators
 
+    [plant]                   # spec_tables.PlantChoice
+    model = "reduced"         # the default; "multibody": the MultibodyPlant twin, whose
+                              # [twin] table (TwinParams) is read only then
+
     [initial]                 # scenarios.InitialCondition
     family = "rigid_lean"
     com_x = {dist = "uniform", low = -0.02, high = 0.02}   # a draw per scenario [m]

@@ -126,6 +126,7 @@ def check_parameter_set(spec: StudySpec, p: ParameterSet, problems: Problems) ->
     except ValueError as err:
         problems.add(f"{source}: body: {err}")
         balanced = False
+    check_twin(spec, p, problems)
     if not study_kind(spec.settings.kind).simulates:
         return balanced
     period = p.controller.control_period
@@ -141,6 +142,36 @@ def check_parameter_set(spec: StudySpec, p: ParameterSet, problems: Problems) ->
             f"{p.horizon!r} (the final window lies inside the simulated time)"
         )
     return balanced
+
+
+def check_twin(spec: StudySpec, p: ParameterSet, problems: Problems) -> None:
+    """Refuse the twin where it cannot run: a kind that does not simulate, the muscle loop, or a control
+    period that is not a whole number of the twin's time steps.
+
+    Parameters
+    ----------
+    spec : StudySpec
+        The study (its file names the messages).
+    p : ParameterSet
+        One parameter set it produces.
+    problems : Problems
+        Where each problem is recorded.
+    """
+    if p.twin is None:
+        return
+    source, kind = spec.source, spec.settings.kind
+    if not study_kind(kind).simulates:
+        problems.add(f'{source}: plant.model = "multibody": a kind = "{kind}" study runs no closed loop')
+        return
+    if p.muscles.enabled:
+        problems.add(f'{source}: plant.model = "multibody": cannot be combined with muscles.enabled = true')
+    period, step = p.controller.control_period, p.twin.time_step
+    steps = period / step
+    if abs(steps - round(steps)) > PERIOD_TOLERANCE * steps or round(steps) < 1:
+        problems.add(
+            f"{source}: twin.time_step = {step!r}: must divide controller.control_period = {period!r} "
+            f"into whole steps (it gives {steps:.6g})"
+        )
 
 
 def validate(spec: StudySpec, problems: Problems, *, allow_large: bool = False) -> list[str]:

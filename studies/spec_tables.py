@@ -13,6 +13,7 @@ from logbalance.analysis.edge_search import EdgeSearch
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_limits import TorqueLimits
 from logbalance.plants.limit_presets import TORQUE_LIMIT_PRESETS
+from logbalance.plants.twin_params import TwinParams
 from logbalance.plants.validation import check_choice
 from logbalance.plants.validity import ValidityLimits
 from logbalance.studies.kinds import KIND_NAMES
@@ -106,6 +107,28 @@ class RecordSettings:
             raise ValueError(f"RecordSettings.period = {self.period!r}: must be > 0")
 
 
+#: The plants a study may simulate: the paper's reduced model, or the MultibodyPlant twin.
+PLANT_MODELS = ("reduced", "multibody")
+
+
+@dataclass(frozen=True)
+class PlantChoice:
+    """The ``[plant]`` table: which plant the study's closed loops simulate.
+
+    Attributes
+    ----------
+    model : str
+        One of PLANT_MODELS: "reduced" (default), the paper's model
+        (``plants.human_on_log``); "multibody", the MultibodyPlant twin
+        (``plants.twin_adapter``) with the ``[twin]`` table's TwinParams.
+    """
+
+    model: str = "reduced"
+
+    def __post_init__(self) -> None:
+        check_choice(self, "model", PLANT_MODELS)
+
+
 #: The tables of a spec and the dataclasses they map onto.
 SECTIONS: dict[str, type] = {
     "body": BodyParams,
@@ -115,14 +138,16 @@ SECTIONS: dict[str, type] = {
     "validity": ValidityLimits,
     "integrator": IntegratorParams,
     "stabilization": StabilizationCriterion,
+    "plant": PlantChoice,
+    "twin": TwinParams,
     "initial": InitialCondition,
     "kicks": KickProtocol,
     "record": RecordSettings,
     "recoverable": EdgeSearch,
 }
 
-#: What fixes a closed-loop diagram (BatchSimulator's keywords): scenarios that share these share a simulator.
-PARAMETER_SET_KEYS = (
+#: The tables that are ParameterSet's fields as they are, each built from its table.
+SIMULATOR_TABLES = (
     "body",
     "controller",
     "muscles",
@@ -130,8 +155,11 @@ PARAMETER_SET_KEYS = (
     "validity",
     "integrator",
     "stabilization",
-    "horizon",
 )
+#: The tables that choose the plant: ``[plant]`` and, on the twin, ``[twin]`` (ParameterSet.twin).
+PLANT_TABLES = ("plant", "twin")
+#: What fixes a closed-loop diagram (BatchSimulator's keywords): scenarios that share these share a simulator.
+PARAMETER_SET_KEYS = (*SIMULATOR_TABLES, *PLANT_TABLES, "horizon")
 
 
 @dataclass(frozen=True)
@@ -156,6 +184,9 @@ class ParameterSet:
         When a run counts as stabilized.
     horizon : float
         Simulated time [s].
+    twin : TwinParams or None
+        The MultibodyPlant twin's parameters when ``[plant] model =
+        "multibody"``; None: the reduced model.
     """
 
     body: BodyParams
@@ -166,6 +197,7 @@ class ParameterSet:
     integrator: IntegratorParams
     stabilization: StabilizationCriterion
     horizon: float
+    twin: TwinParams | None = None
 
 
 def section(path: str) -> str:

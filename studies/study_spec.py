@@ -18,6 +18,8 @@ from typing import Any, overload
 import numpy as np
 
 from logbalance.analysis.edge_search import EdgeSearch
+from logbalance.plants.twin_params import TwinParams
+from logbalance.plants.validity import ValidityLimits
 from logbalance.studies.kinds import study_kind
 from logbalance.studies.scenarios import (
     Distribution,
@@ -33,7 +35,9 @@ from logbalance.studies.spec_errors import Problems
 from logbalance.studies.spec_tables import (
     PARAMETER_SET_KEYS,
     SECTIONS,
+    SIMULATOR_TABLES,
     ParameterSet,
+    PlantChoice,
     RecordSettings,
     StudySettings,
     section,
@@ -184,8 +188,9 @@ class StudySpec:
         found = Problems()
         built = {
             name: build(SECTIONS[name], name + ".", merged, set(self.tables), self.source, found)
-            for name in PARAMETER_SET_KEYS[:-1]
+            for name in SIMULATOR_TABLES
         }
+        twin = self._twin(merged, built["validity"], found)
         horizon = merged.get("horizon", self.settings.horizon)
         if not (math.isfinite(horizon) and horizon > 0):
             found.add(f"{self.source}: horizon = {horizon!r}: must be > 0")
@@ -195,7 +200,28 @@ class StudySpec:
             for line in found.lines:
                 problems.add(line)
             return None
-        return ParameterSet(horizon=horizon, **built)
+        return ParameterSet(horizon=horizon, twin=twin, **built)
+
+    def _twin(
+        self, merged: Mapping[str, Any], validity: ValidityLimits | None, found: Problems
+    ) -> TwinParams | None:
+        """The ``[twin]`` table's TwinParams if ``[plant] model = "multibody"``, else None.
+
+        The twin's friction, twin.mu_static and twin.mu_dynamic, where not
+        given, is the verdict's validity.mu. A ``[twin]`` table on the reduced
+        model is refused (recorded in ``found``), as a table nothing reads.
+        """
+        tables = set(self.tables)
+        plant = build(PlantChoice, "plant.", merged, tables, self.source, found)
+        if plant is None:
+            return None
+        if plant.model == "reduced":
+            if "twin" in tables or any(section(k) == "twin" for k in merged):
+                found.add(f'{self.source}: [twin]: only a [plant] model = "multibody" study reads it')
+            return None
+        if validity is not None:
+            merged = {"twin.mu_static": validity.mu, "twin.mu_dynamic": validity.mu, **merged}
+        return build(TwinParams, "twin.", merged, tables, self.source, found)
 
     def parameter_set_key(self, values: Mapping[str, Any]) -> tuple:
         """What distinguishes the scenario's parameter set within this study (cheap; no dataclasses built)."""
@@ -262,7 +288,10 @@ class StudySpec:
         """The study with every default filled in; swept fields show their grid or distribution."""
         values = {s.path: s.values[0] if isinstance(s, Grid) else s.typical() for s in self.swept}
         p = self.parameter_set(values)
-        sections: dict[str, Any] = {name: asdict(getattr(p, name)) for name in PARAMETER_SET_KEYS[:-1]}
+        sections: dict[str, Any] = {name: asdict(getattr(p, name)) for name in SIMULATOR_TABLES}
+        if p.twin is not None:  # the reduced model's resolved study (and identity) has neither table
+            sections["plant"] = asdict(PlantChoice(model="multibody"))
+            sections["twin"] = asdict(p.twin)
         sections["initial"] = asdict(self.initial_condition(values))
         sections["kicks"] = asdict(self.kick_protocol(values))
         sections["record"] = asdict(self.record)
@@ -276,7 +305,7 @@ class StudySpec:
             target: dict[str, Any] = settings if s.path == "horizon" else sections
             *parents, leaf = s.path.split(".")
             for key in parents:
-                target = target[key]
+                target = target.setdefault(key, {})
             target[leaf] = {"grid": list(s.labels)} if isinstance(s, Grid) else s.as_dict()
         return {
             **settings,

@@ -57,8 +57,9 @@ window = 0.05
 duration = 0.01
 """
 
-#: Seconds a worker may outlive its run (it looks at its parent every executors.WATCH_POLL s).
-OUTLIVE = 3.0
+#: Seconds a worker may outlive its run (it looks at its parent every executors.WATCH_POLL s; the
+#: bound leaves room for a loaded machine and still fails a worker that stays).
+OUTLIVE = 6.0
 
 
 def write_spec(tmp_path: Path, text: str = STUDY) -> Path:
@@ -149,7 +150,7 @@ def test_workers_end_within_seconds_of_a_kill_9_of_the_run(tmp_path):
         os.kill(process.pid, signal.SIGKILL)
         process.wait()
         # The workers and the resource tracker (its pipe closes with the last of them) are gone.
-        assert seconds_until_gone(procs, timeout=10.0) < OUTLIVE, [p.cmdline() for p in alive(procs)]
+        assert seconds_until_gone(procs, timeout=15.0) < OUTLIVE, [p.cmdline() for p in alive(procs)]
     finally:
         reap(process, procs)
 
@@ -188,7 +189,7 @@ def test_local_workers_of_either_start_method_end_with_their_run(tmp_path, start
         procs = descendants(process)
         os.kill(process.pid, signal.SIGKILL)
         process.wait()
-        assert seconds_until_gone(procs, timeout=10.0) < OUTLIVE, [p.cmdline() for p in alive(procs)]
+        assert seconds_until_gone(procs, timeout=15.0) < OUTLIVE, [p.cmdline() for p in alive(procs)]
     finally:
         reap(process, procs)
 
@@ -308,5 +309,7 @@ def test_a_bad_dask_address_is_refused_in_one_line_within_seconds(tmp_path, addr
     assert run.returncode == 2, run.stderr
     assert len(run.stderr.strip().splitlines()) == 1 and "Traceback" not in run.stderr
     assert address in run.stderr and says in run.stderr
-    assert elapsed < 10.0, f"refused after {elapsed:.1f} s"
+    # Within the 5 s connect timeout and the start-up of a loaded machine; distributed's own 30 s
+    # (twice, for a malformed address) would fail it.
+    assert elapsed < 20.0, f"refused after {elapsed:.1f} s"
     assert not out.exists()

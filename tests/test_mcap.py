@@ -163,7 +163,7 @@ def test_scalar_messages_carry_the_column_names_as_fields(log_path):
     assert message.log_time == 0 and message.sequence == 0
 
 
-def test_scene_updates_draw_seven_entities_where_the_plant_puts_the_masses(trajectories, log_path):
+def test_scene_updates_draw_every_entity_where_the_plant_puts_the_masses(trajectories, log_path):
     df = trajectories[0]
     updates = _messages(log_path, topics=[topic(3, "scene")])
     # Sampled every 0.02 s over 1 s from rows every 0.01 s: rows 0, 2, ..., 100.

@@ -22,6 +22,7 @@ from logbalance.analysis.recoverable_set import (
     find_recovery,
     segment_replay_error,
 )
+from logbalance.analysis.recovery import find_recovery_from_state
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_limits import (
@@ -147,7 +148,8 @@ def test_joint_range_violation_names_the_limit_for_each_posture_of_a_batch():
 
 def test_edge_search_owns_the_defaults_of_one_recovery():
     search = EdgeSearch()
-    defaults = {k: v.default for k, v in inspect.signature(find_recovery).parameters.items()}
+    # find_recovery(com_x0, ...) passes its options on to find_recovery_from_state, which holds them.
+    defaults = {k: v.default for k, v in inspect.signature(find_recovery_from_state).parameters.items()}
     assert defaults["horizon"] == search.recovery_time == 3.0
     assert defaults["knots"] == search.knots == 121
     assert defaults["solver"] == search.solver == "snopt"
@@ -289,3 +291,16 @@ def test_every_public_argument_is_documented(module):
         assert doc, f"{name} has no docstring"
         for arg in inspect.signature(fn).parameters:
             assert re.search(rf"\b{arg}\b", doc), f"{name}: argument {arg!r} undocumented"
+
+
+def test_a_recovery_from_a_state_is_the_lean_s_recovery_from_that_state(small_lean):
+    # The same program from the same state: the same torque history, to the last bit, and the
+    # state's own COM_x recorded where no lean names it.
+    x0 = rigid_lean(0.01, BODY)
+    r = find_recovery_from_state(x0, body=BODY, limits=HUMAN, ranges=RANGES, horizon=3.0, knots=41)
+    assert r.found and small_lean.found
+    np.testing.assert_array_equal(r.u, small_lean.u)
+    com_x = float(dynamics.com(x0[:3], x0[3:], BODY)[0])
+    assert r.com_x0 == com_x and abs(com_x - 0.01) < 1e-9
+    with pytest.raises(ValueError, match="shape"):
+        find_recovery_from_state(x0[:3], body=BODY)

@@ -417,14 +417,17 @@ def test_resume_after_a_kill_loses_and_repeats_nothing(tmp_path):
     )
     try:
         deadline = time.monotonic() + 240
-        while len(list((out / "chunks").glob("chunk_*.parquet"))) < 3:
+        # A chunk is finished once its checksum file is written (after the chunk file).
+        while len(list((out / "chunks").glob("chunk_*.parquet.sha256"))) < 3:
             assert process.poll() is None, "the study ended before it could be killed"
             assert time.monotonic() < deadline, "no chunk written in time"
             time.sleep(0.02)
     finally:
         os.killpg(process.pid, signal.SIGKILL)  # the run and its worker: its own process group
         process.wait()
-    survivors = {p.name: p.stat().st_mtime_ns for p in (out / "chunks").glob("chunk_*.parquet")}
+    # The finished chunks: a chunk file whose checksum file the kill prevented is run again.
+    finished = [p.with_suffix("") for p in (out / "chunks").glob("chunk_*.parquet.sha256")]
+    survivors = {p.name: p.stat().st_mtime_ns for p in finished}
     first_session = {r["session"] for r in chunk_records(out)}
     assert 3 <= len(survivors) < 12 and len(first_session) == 1
 
@@ -439,8 +442,11 @@ def test_resume_after_a_kill_loses_and_repeats_nothing(tmp_path):
     assert len(manifest["sessions"]) == 2 and manifest["sessions"][1]["chunks_run"] == len(second)
     assert not list((out / "chunks").glob(".*"))  # no temp file of the kill left behind
 
+    # The uninterrupted reference in one chunk of 24: a batch costs about as much per step as a chunk
+    # of 2, and results do not depend on the chunk (test_results_are_identical_whatever_the_chunk_size).
     with SerialExecutor() as executor:
-        run_study(load_spec(spec_path), tmp_path / "uninterrupted", executor=executor, progress=False)
+        reference = load_spec(spec_path, chunk_size=24)
+        run_study(reference, tmp_path / "uninterrupted", executor=executor, progress=False)
     pd.testing.assert_frame_equal(
         comparable(results(out)), comparable(results(tmp_path / "uninterrupted")), check_exact=True
     )

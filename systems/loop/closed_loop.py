@@ -15,6 +15,12 @@ source "fixed_theta_des" gives the equilibrium's foot tilt
 tracking error is the foot's tilt away from it. Both are exported as
 ``case`` and ``theta_des`` as a switched controller's would be.
 Builders return, they do not run: simulation is logbalance.systems.loop.simulation.
+
+With ``twin`` (a ``TwinParams``) the plant is the MultibodyPlant twin
+(``plants.twin_adapter.TwinPlant``) instead of HumanOnLog: the same ports
+(a frozen copy is made passive rather than held), and its ``slip`` and
+``lift`` outputs feed the monitor's measured slip and lift-off events
+(``FallMonitor``'s ``events``).
 """
 
 from __future__ import annotations
@@ -26,9 +32,11 @@ from pydrake.systems.primitives import ConstantVectorSource
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import HumanOnLog, check_batch_size
+from logbalance.plants.twin_adapter import TwinPlant
+from logbalance.plants.twin_params import TwinParams
 from logbalance.plants.validity import ValidityLimits
 from logbalance.systems.loop.disturbances import HipForceSchedule
-from logbalance.systems.loop.fall_monitor import FallCriteria, FallMonitor
+from logbalance.systems.loop.fall_monitor import ContactEvents, FallCriteria, FallMonitor
 from logbalance.systems.torque_controller.controller_params import ControllerParams
 from logbalance.systems.torque_controller.design_models import LqrGains
 from logbalance.systems.torque_controller.switched_controller import build_switched_controller
@@ -46,6 +54,8 @@ def build_closed_loop(
     gains: LqrGains | None = None,
     controller_diagram: System | None = None,
     validity: ValidityLimits = ValidityLimits(),
+    twin: TwinParams | None = None,
+    events: ContactEvents = ContactEvents(),
 ) -> Diagram:
     """Plant, controller, kicks and monitor for N = batch_size instances.
 
@@ -65,6 +75,11 @@ def build_closed_loop(
     validity : ValidityLimits
         The verdict's limits: the monitor judges every sample by them, and the
         switched controller's safety filter keeps them.
+    twin : TwinParams or None
+        None: the reduced model HumanOnLog; a TwinParams: the MultibodyPlant
+        twin with these parameters (joint limits from ``criteria.joint_ranges``).
+    events : ContactEvents
+        The thresholds of the monitor's measured slip and lift-off (twin only).
     body : BodyParams
         The body.
     criteria : FallCriteria
@@ -74,7 +89,10 @@ def build_closed_loop(
     """
     n = check_batch_size(batch_size)
     b = DiagramBuilder()
-    plant = b.AddNamedSystem("plant", HumanOnLog(body, n))
+    if twin is None:
+        plant = b.AddNamedSystem("plant", HumanOnLog(body, n))
+    else:
+        plant = b.AddNamedSystem("plant", TwinPlant(body, twin, n, criteria.joint_ranges))
     ctrl = controller_diagram or build_switched_controller(
         body=body, params=controller, batch_size=n, gains=gains, validity=validity
     )
@@ -82,13 +100,22 @@ def build_closed_loop(
     kicks = b.AddNamedSystem("hip_kicks", HipForceSchedule(max_kicks, controller.control_period, n))
     monitor = b.AddNamedSystem(
         "monitor",
-        FallMonitor(body, criteria, controller.control_period, window_start, window_mid, n, validity),
+        FallMonitor(
+            body,
+            criteria,
+            controller.control_period,
+            window_start,
+            window_mid,
+            n,
+            validity,
+            None if twin is None else events,
+        ),
     )
     b.Connect(plant.GetOutputPort("state"), ctrl.GetInputPort("state"))
-    b.Connect(ctrl.GetOutputPort("tau"), plant.get_tau_input_port())
-    b.Connect(kicks.GetOutputPort("hip_force"), plant.get_hip_force_input_port())
-    b.Connect(monitor.GetOutputPort("frozen"), plant.get_frozen_input_port())
-    for name in ("state", "contact", "com"):
+    b.Connect(ctrl.GetOutputPort("tau"), plant.GetInputPort("tau"))
+    b.Connect(kicks.GetOutputPort("hip_force"), plant.GetInputPort("hip_force"))
+    b.Connect(monitor.GetOutputPort("frozen"), plant.GetInputPort("frozen"))
+    for name in ("state", "contact", "com") + (() if twin is None else ("slip", "lift")):
         b.Connect(plant.GetOutputPort(name), monitor.GetInputPort(name))
     commands = {"tau": ctrl.GetOutputPort("tau")}
     fixed = {"case": 1.0, "theta_des": float(dynamics.equilibrium(body).state[0])}

@@ -27,6 +27,21 @@ and hip force held over (t_k-1, t_k]; it keeps each limit's worst margin and
 the first time it went below zero. Between the ends the state moves for one
 period; the safety filter's own margins on friction and normal force cover
 that interior.
+
+Measured contact events (a plant with ``slip`` and ``lift`` outputs, the
+MultibodyPlant twin, and ``events`` given): each sample also reads the slip
+distance of the sole along the log and whether the sole touches it, and keeps
+EVENT_METRICS (``events(context)``): the largest |slip distance|, the first
+time it passed ``ContactEvents.slip_distance`` (a slip), the time without
+contact and the first time contact had been lost for longer than
+``ContactEvents.lift_off_time`` (a lift-off). There, a lift-off is that
+measured event and not F_n <= 0 at a sample (a compliant sole may leave the
+log for a step in a bounce); a slip is an event, not a fall: a body may slip
+and recover, and one that does not falls by another reason. The validity
+margins are then evaluated at each sample's end only, from the measured
+contact (the period's start would need the reduced model's contact force).
+Without ``events`` none of this exists and the monitor is the reduced
+model's, bit for bit.
 """
 
 from __future__ import annotations
@@ -138,6 +153,43 @@ class FallCriteria:
         check_fields(self, "singular_margin", bound="nonnegative")
 
 
+#: Per-instance metrics of the measured contact events (``FallMonitor.events``): m, s, s, s.
+EVENT_METRICS = ("max_slip", "slip_time", "time_without_contact", "lift_off_time")
+_CONTACT_RUN = len(EVENT_METRICS)  # the events' state also holds the current run without contact [s]
+
+
+@dataclass(frozen=True)
+class ContactEvents:
+    """Thresholds of the measured slip and lift-off events (a plant that measures them).
+
+    Attributes
+    ----------
+    slip_distance : float
+        |Slip distance| [m], > 0, of the sole along the log (relative to
+        rolling without slip) beyond which a run has slipped. Default 5 mm:
+        the compliant sole creeps by micrometres to tenths of a millimetre
+        under load, so 5 mm is a slide of the foot, a fiftieth of its length.
+    lift_off_time : float
+        Time [s], > 0, without any contact beyond which the foot has lifted
+        off. Default 20 ms: twenty plant steps, ten of the sole's relaxation
+        times; a bounce of the compliant sole lasts a few steps, a foot
+        turning off the log stays off.
+    """
+
+    slip_distance: float = 5e-3
+    lift_off_time: float = 20e-3
+
+    def __post_init__(self) -> None:
+        check_fields(self, "slip_distance", "lift_off_time")
+
+
+def _initial_events(n: int) -> np.ndarray:
+    e = np.zeros((n, len(EVENT_METRICS) + 1))
+    e[:, EVENT_METRICS.index("slip_time")] = np.nan
+    e[:, EVENT_METRICS.index("lift_off_time")] = np.nan
+    return e
+
+
 def _initial_metrics(n: int) -> np.ndarray:
     m = np.zeros((n, len(METRICS)))
     m[:, M["prev_case"]] = 1.0
@@ -154,7 +206,13 @@ def _initial_metrics(n: int) -> np.ndarray:
     return m
 
 
-def fall_reason(x: np.ndarray, contact: np.ndarray, body: BodyParams, criteria: FallCriteria) -> np.ndarray:
+def fall_reason(
+    x: np.ndarray,
+    contact: np.ndarray,
+    body: BodyParams,
+    criteria: FallCriteria,
+    lift_off: np.ndarray | None = None,
+) -> np.ndarray:
     """Code into FALL_REASONS per instance (0: standing) from (N, 6) states and (N, 4) contacts.
 
     Parameters
@@ -168,6 +226,8 @@ def fall_reason(x: np.ndarray, contact: np.ndarray, body: BodyParams, criteria: 
         The body.
     criteria : FallCriteria
         The fall test's thresholds.
+    lift_off : array (N,) of bool, optional
+        A measured lift-off per instance; None: F_n <= 0.
     """
     if criteria.joint_ranges is None:
         joints = np.zeros((len(x), 4), dtype=bool)
@@ -178,7 +238,12 @@ def fall_reason(x: np.ndarray, contact: np.ndarray, body: BodyParams, criteria: 
     finite = np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(contact), axis=1)
     rate = np.max(np.abs(x[:, 3:]), axis=1)
     diverged = ~finite | (rate > criteria.max_rate) | (np.abs(s) < criteria.singular_margin)
-    tests = [f_n <= 0, (s < -body.heel) | (s > body.toe), *joints.T, diverged]
+    tests = [
+        f_n <= 0 if lift_off is None else lift_off,
+        (s < -body.heel) | (s > body.toe),
+        *joints.T,
+        diverged,
+    ]
     reason = np.zeros(len(x))
     for code in range(len(tests), 0, -1):  # the first test that holds names the fall
         reason[tests[code - 1]] = code
@@ -191,7 +256,10 @@ class FallMonitor(BatchedSystem):
 
     Discrete state: METRICS per instance, read by metrics(context) after a
     run, and the state at the previous sample. ``validity`` is the verdict's
-    limits (plants.validity.ValidityLimits).
+    limits (plants.validity.ValidityLimits). ``events`` (a ContactEvents)
+    adds the inputs ``slip`` [slip distance m, slip velocity m/s] and
+    ``lift`` [gap m, in_contact 1] and the measured events of the module
+    docstring, read by events(context); None (the default) adds nothing.
     ``window_start`` [s] is when the final window (for the end-of-run
     extremes) begins and ``window_mid`` [s] where its later half does: the
     maxima of |COM_x| over the two halves show whether a run converges or
@@ -207,6 +275,7 @@ class FallMonitor(BatchedSystem):
         window_mid: float | None = None,
         batch_size: int = 1,
         validity: vl.ValidityLimits = vl.ValidityLimits(),
+        events: ContactEvents | None = None,
     ):
         super().__init__(batch_size)
         n = self.batch_size
@@ -220,10 +289,15 @@ class FallMonitor(BatchedSystem):
             ("hip_force", 2),
         ):
             self.declare_input(name, width)
+        self._events_criteria = events
+        if events is not None:
+            self.declare_input("slip", 2)
+            self.declare_input("lift", 2)
         self._metrics = self.DeclareDiscreteState(_initial_metrics(n).reshape(-1))
         self._fallen = self.DeclareDiscreteState(np.zeros(n))
         self._previous = self.DeclareDiscreteState(np.zeros(6 * n))
         self.DeclareStateOutputPort("frozen", self._fallen)
+        self._events = None if events is None else self.DeclareDiscreteState(_initial_events(n).reshape(-1))
         self._body, self._validity = body, validity
 
         def update(context, discrete_state):
@@ -238,8 +312,15 @@ class FallMonitor(BatchedSystem):
             hip_force = self.read(context, "hip_force")
             previous = context.get_discrete_state(self._previous).get_value().reshape(n, 6)
             live = m[:, M["fallen"]] == 0
+            lift_off = None
+            if events is not None:
+                e = context.get_discrete_state(self._events).get_value().reshape(n, -1).copy()
+                lift_off = self._measure_events(
+                    e, live, t, self.read(context, "slip"), self.read(context, "lift")
+                )
+                discrete_state.get_mutable_vector(self._events).SetFromVector(e.reshape(-1))
             with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-                reason = np.where(live, fall_reason(x, contact, body, criteria), 0.0)
+                reason = np.where(live, fall_reason(x, contact, body, criteria, lift_off), 0.0)
                 falls = reason > 0
                 # The sample that shows the fall still counts in the extremes (min F_n of a lift-off is <= 0).
                 m[live & (np.abs(hip_force).sum(axis=1) > 0), M["kicked"]] = 1.0
@@ -257,11 +338,36 @@ class FallMonitor(BatchedSystem):
         self._window_mid = window_start if window_mid is None else window_mid
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, update)
 
+    def _measure_events(self, e, live, t, slip, lift) -> np.ndarray:
+        """Update the events' state e (N, 5) in place; the instances whose lift-off this sample shows."""
+        criteria = self._events_criteria
+        h = self._period
+        col = {name: j for j, name in enumerate(EVENT_METRICS)}
+        distance = np.abs(slip[:, 0])
+        e[live, col["max_slip"]] = np.maximum(e[live, col["max_slip"]], distance[live])
+        slipped = live & (distance > criteria.slip_distance) & np.isnan(e[:, col["slip_time"]])
+        e[slipped, col["slip_time"]] = t
+        off = live & (lift[:, 1] < 0.5)
+        e[off, col["time_without_contact"]] += h
+        e[off, _CONTACT_RUN] += h
+        e[live & ~off, _CONTACT_RUN] = 0.0
+        lifted = off & (e[:, _CONTACT_RUN] > criteria.lift_off_time + 1e-12)
+        e[lifted & np.isnan(e[:, col["lift_off_time"]]), col["lift_off_time"]] = t
+        return lifted
+
+    def events(self, context) -> np.ndarray:
+        """(N, len(EVENT_METRICS)) measured contact events so far; needs ``events`` at construction."""
+        if self._events is None:
+            raise ValueError("this FallMonitor measures no contact events (built without events)")
+        values = context.get_discrete_state(self._events).get_value().reshape(self.batch_size, -1)
+        return values[:, : len(EVENT_METRICS)]
+
     def _check_validity(self, m, live, t, x, contact, tau, hip_force, previous) -> None:
         """Worst margins and first violation times, at the period's end and (after t = 0) its start."""
         body, limits = self._body, self._validity
         worst = vl.margins(x[:, :3], contact, tau, body, limits)
-        started = live & (m[:, M["samples"]] > 1)  # _accumulate has counted this sample already
+        # _accumulate has counted this sample already; a measured contact has no reduced-model start.
+        started = live & (m[:, M["samples"]] > 1) & (self._events is None)
         if started.any():
             p = previous[started]
             start_contact = dynamics.contact_outputs(

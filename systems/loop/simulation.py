@@ -5,11 +5,22 @@ batch size and runs chunk after chunk on it: a Diagram holding a Python
 system is never freed, so a study must not build one per chunk. Integration
 is fixed-step (default third-order Runge-Kutta at the control period), so
 scenario i's numbers do not depend on which other scenarios share its batch.
+
+Progress within a run: while ``simulated_time`` holds a sink (a callable of
+the simulated time t [s] and the horizon [s]), ``BatchSimulator.run`` calls it
+at most every ``PROGRESS_PERIOD`` seconds of simulated time, from a Simulator
+monitor that only reads the time (the steps taken are the same).
+
+With ``twin`` (a ``TwinParams``) the plant is the MultibodyPlant twin
+(``build_closed_loop(twin=...)``): ``run`` starts it with the twin's
+``set_paper_state``, reads the final state from its ``state`` output, and the
+table gains TWIN_EVENT_COLUMNS, the monitor's measured contact events.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from contextvars import ContextVar
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -21,9 +32,11 @@ from logbalance.plants import dynamics
 from logbalance.plants import validity as vl
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import COM_NAMES, CONTACT_NAMES, STATE_NAMES
+from logbalance.plants.twin_params import TwinParams
 from logbalance.plants.validation import check_choice
 from logbalance.systems.loop.closed_loop import build_closed_loop
 from logbalance.systems.loop.fall_monitor import (
+    EVENT_METRICS,
     FALL_REASONS,
     FIRST_VIOLATION_TIMES,
     METRICS,
@@ -53,6 +66,30 @@ TRAJECTORY_COLUMNS: tuple[str, ...] = (
 
 #: Extra columns of a trajectory recorded from the muscle closed loop: forces [N], activations [1].
 MUSCLE_COLUMNS: tuple[str, ...] = ("F1", "F2", "F3", "F4", "a1", "a2", "a3", "a4")
+
+#: Columns of a twin run's table: the monitor's EVENT_METRICS (max slip [m], slip time [s], time
+#: without contact [s], lift-off time [s]; a time NaN where the event did not happen), prefixed "twin_".
+TWIN_EVENT_COLUMNS: tuple[str, ...] = tuple(f"twin_{name}" for name in EVENT_METRICS)
+
+#: Least simulated time [s] between two calls of a run's progress sink.
+PROGRESS_PERIOD = 0.5
+#: The progress sink of the runs in this context, called with (t [s], horizon [s]); None: no reports.
+simulated_time: ContextVar[Callable[[float, float], None] | None] = ContextVar(
+    "logbalance_simulated_time", default=None
+)
+
+
+class _ProgressMonitor:
+    """A Simulator monitor that passes the simulated time to ``sink`` every ``PROGRESS_PERIOD`` s."""
+
+    def __init__(self, sink: Callable[[float, float], None], horizon: float):
+        self.sink, self.horizon, self.next = sink, horizon, PROGRESS_PERIOD
+
+    def __call__(self, context) -> None:
+        t = context.get_time()
+        if t >= self.next:
+            self.next = t + PROGRESS_PERIOD
+            self.sink(t, self.horizon)
 
 
 @dataclass(frozen=True)
@@ -107,6 +144,7 @@ class BatchSimulator:
         controller_diagram: Diagram | None = None,
         muscles: MuscleControl = MuscleControl(),
         validity: vl.ValidityLimits = vl.ValidityLimits(),
+        twin: TwinParams | None = None,
     ):
         """``controller_diagram`` replaces the switched controller (e.g. the flat-ground
         baseline, or any System with a ``state`` input and a ``tau`` output); a ZeroOrderHold
@@ -116,12 +154,15 @@ class BatchSimulator:
         trajectories carry MUSCLE_COLUMNS after TRAJECTORY_COLUMNS. ``validity`` is the
         verdict's limits (plants.validity): the monitor judges every run by them, the
         controller's safety filter keeps them, and a run succeeds when it is stabilized
-        and valid."""
+        and valid. ``twin`` (a TwinParams) runs the MultibodyPlant twin as the plant (module
+        docstring); None, the default, the reduced model."""
         if not horizon > 0:
             raise ValueError(f"horizon = {horizon!r}: must be > 0")
+        if twin is not None and muscles.enabled:
+            raise ValueError("twin cannot be combined with muscles.enabled (the twin has no muscle loop)")
         self.body, self.controller, self.horizon = body, controller, horizon
         self.batch_size, self.integrator, self.stabilization = batch_size, integrator, stabilization
-        self.muscles, self.validity = muscles, validity
+        self.muscles, self.validity, self.twin = muscles, validity, twin
         loop = dict(
             validity=validity,
             body=body,
@@ -140,7 +181,7 @@ class BatchSimulator:
 
             self.diagram = build_muscle_closed_loop(muscles=muscles, **loop)
         else:
-            self.diagram = build_closed_loop(controller_diagram=controller_diagram, **loop)
+            self.diagram = build_closed_loop(controller_diagram=controller_diagram, twin=twin, **loop)
         self.plant = self.diagram.GetSubsystemByName("plant")
         self.monitor = self.diagram.GetSubsystemByName("monitor")
         ctrl = self.diagram.GetSubsystemByName("controller")
@@ -167,6 +208,7 @@ class BatchSimulator:
         every ``record_period`` s (default: every control sample). A row at
         time t holds the state x(t) and the commands (tau, case, theta_des,
         hip_force) held over (t - h, t], the ones that brought the state there.
+        The context's ``simulated_time`` sink, if any, hears how far the run is.
 
         Parameters
         ----------
@@ -191,7 +233,10 @@ class BatchSimulator:
         # The plant's state only: under activation dynamics the muscles hold continuous state too
         # (it starts at zero activation, the equilibrium's).
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
-        plant_context.SetContinuousState(padded.reshape(-1))
+        if self.twin is None:
+            plant_context.SetContinuousState(padded.reshape(-1))
+        else:
+            self.plant.set_paper_state(plant_context, padded)
         # The controller's sample-and-hold starts holding the initial state, not zeros, so the
         # layers' outputs before the first sample are those of the true initial state.
         for hold in self._holds:
@@ -213,6 +258,9 @@ class BatchSimulator:
             simulator, self.integrator.scheme, h / self.integrator.steps_per_period
         )
         integrator.set_fixed_step_mode(True)
+        sink = simulated_time.get()
+        if sink is not None:
+            simulator.set_monitor(_ProgressMonitor(sink, self.horizon))
         simulator.Initialize()
         rows = list(record)
         trajectories: dict[int, list[np.ndarray]] = {i: [] for i in rows}
@@ -228,8 +276,16 @@ class BatchSimulator:
         if rows:
             self._record(context, rows, trajectories)
         metrics = self.monitor.metrics(self.monitor.GetMyContextFromRoot(context))[:n]
-        final = plant_context.get_continuous_state_vector().CopyToVector().reshape(big_n, 6)[:n]
-        table = self._table(metrics, final)
+        if self.twin is None:
+            final = plant_context.get_continuous_state_vector().CopyToVector().reshape(big_n, 6)[:n]
+            table = self._table(metrics, final)
+        else:
+            final = self.diagram.GetOutputPort("state").Eval(context).reshape(big_n, 6)[:n]
+            com = self.diagram.GetOutputPort("com").Eval(context).reshape(big_n, 4)[:n]
+            table = self._table(metrics, final, final_com_x=com[:, 0])
+            events = self.monitor.events(self.monitor.GetMyContextFromRoot(context))[:n]
+            for j, name in enumerate(TWIN_EVENT_COLUMNS):
+                table[name] = events[:, j]
         return BatchResult(metrics=table, trajectories={i: self._frame(trajectories[i], i) for i in rows})
 
     def _record(self, context, rows, trajectories) -> None:
@@ -251,7 +307,10 @@ class BatchSimulator:
         frame.attrs["scenario"] = index
         return frame
 
-    def _table(self, metrics: np.ndarray, final: np.ndarray) -> pd.DataFrame:
+    def _table(
+        self, metrics: np.ndarray, final: np.ndarray, final_com_x: np.ndarray | None = None
+    ) -> pd.DataFrame:
+        """The run's table; ``final_com_x`` [m] the plant's measured final COM_x (None: from ``final``)."""
         s = self.stabilization
         sup = self.controller.supervisor
         com_band = sup.com_enter_case2 if s.com_band is None else s.com_band
@@ -284,7 +343,9 @@ class BatchSimulator:
         table = table.drop(columns=["tracking_sq"])
         for j, name in enumerate(STATE_NAMES):
             table[f"final_{name}"] = final[:, j]
-        table["final_COM_x"] = dynamics.com(final[:, :3], final[:, 3:], self.body)[:, 0]
+        if final_com_x is None:
+            final_com_x = dynamics.com(final[:, :3], final[:, 3:], self.body)[:, 0]
+        table["final_COM_x"] = final_com_x
         table["stabilized"] = stabilized(table, com_band=com_band, beta_band=beta_band, settled=s.settled)
         table["valid"] = vl.is_valid(table[list(vl.MARGIN_COLUMNS)].to_numpy(float))
         table["first_violation"], table["first_violation_time"] = vl.first_violation(first_times)

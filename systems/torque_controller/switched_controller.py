@@ -48,6 +48,8 @@ from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import check_batch_size
 from logbalance.plants.validity import ValidityLimits
 from logbalance.systems.body_features import BodyFeatures
+from logbalance.systems.sensorimotor.sensorimotor_params import SensorimotorParams
+from logbalance.systems.sensorimotor.wiring import add_nervous_system
 from logbalance.systems.torque_controller.ankle_pid import AnklePID
 from logbalance.systems.torque_controller.capture_filter import CaptureFilter
 from logbalance.systems.torque_controller.case1 import Case1Planner, HipPD
@@ -84,12 +86,15 @@ def build_switched_controller(
     batch_size: int = 1,
     gains: LqrGains | None = None,
     validity: ValidityLimits = ValidityLimits(),
+    sensorimotor: SensorimotorParams | None = None,
 ) -> Diagram:
     """The controller Diagram for N = batch_size instances; see the module docstring.
 
     ``gains`` defaults to lqr_gains(body, params); pass them to share one design
     across many diagrams. ``validity`` is the verdict's limits, which the
-    safety filter keeps when ``params.contact_filter.enabled``.
+    safety filter keeps when ``params.contact_filter.enabled``. ``sensorimotor`` adds delays, noise
+    and a state predictor between the plant and the layers (systems.sensorimotor.wiring); None or
+    an identity adds nothing.
     """
     n = check_batch_size(batch_size)
     gains = lqr_gains(body, params) if gains is None else gains
@@ -102,6 +107,8 @@ def build_switched_controller(
         return b.AddNamedSystem(name, system)
 
     sample = add("sample", ZeroOrderHold(h, 6 * n))
+    nerves = add_nervous_system(b, sensorimotor, body, h, n, np.array([tau1_eq, tau2_eq]))
+    sensed = sample.get_output_port() if nerves is None else nerves.sensed
     features = add("features", BodyFeatures(body, n))
     supervisor = add(
         "supervisor", CaseSupervisor(body, params.supervisor, h, n, handover_band=params.com_handover_case3)
@@ -126,7 +133,7 @@ def build_switched_controller(
     )
 
     c = b.Connect
-    c(sample.get_output_port(), features.GetInputPort("state"))
+    c(sensed, features.GetInputPort("state"))
     for layer in (hip_pd, case1, case2, case3):
         c(features.GetOutputPort("features"), layer.GetInputPort("features"))
     c(features.GetOutputPort("features"), pid.GetInputPort("features"))
@@ -144,7 +151,7 @@ def build_switched_controller(
     if params.ankle_range_margin is not None:
         bound = add("ankle_range", FootAngleLimits(params.joint_ranges, params.ankle_range_margin, n))
         c(selector.GetOutputPort("theta_des"), bound.GetInputPort("theta_des"))
-        c(sample.get_output_port(), bound.GetInputPort("state"))
+        c(sensed, bound.GetInputPort("state"))
         theta_des = bound.GetOutputPort("theta_des")
     c(theta_des, pid.GetInputPort("theta_des"))
     tau1, tau2 = pid.GetOutputPort("tau1"), selector.GetOutputPort("tau2")
@@ -155,7 +162,7 @@ def build_switched_controller(
         )
         c(tau1, capture.GetInputPort("tau1"))
         c(tau2, capture.GetInputPort("tau2"))
-        c(sample.get_output_port(), capture.GetInputPort("state"))
+        c(sensed, capture.GetInputPort("state"))
         c(supervisor.GetOutputPort("case"), capture.GetInputPort("case"))
         tau2 = capture.GetOutputPort("tau2")
     if params.range_filter.enabled or params.contact_filter.enabled:
@@ -178,14 +185,18 @@ def build_switched_controller(
         )
         c(tau1, safe.GetInputPort("tau1"))
         c(tau2, safe.GetInputPort("tau2"))
-        c(sample.get_output_port(), safe.GetInputPort("state"))
+        c(sensed, safe.GetInputPort("state"))
         tau1, tau2 = safe.GetOutputPort("tau1"), safe.GetOutputPort("tau2")
     c(tau1, torques.GetInputPort("tau1"))
     c(tau2, torques.GetInputPort("tau2"))
 
     b.ExportInput(sample.get_input_port(), "state")
-    b.ConnectInput("state", supervisor.GetInputPort("state"))
-    b.ExportOutput(torques.GetOutputPort("tau"), "tau")
+    tau = torques.GetOutputPort("tau")
+    if nerves is None:
+        b.ConnectInput("state", supervisor.GetInputPort("state"))
+    else:
+        tau = nerves.wire(b, "state", supervisor.GetInputPort("state"), tau)
+    b.ExportOutput(tau, "tau")
     b.ExportOutput(supervisor.GetOutputPort("case"), "case")
     b.ExportOutput(theta_des, "theta_des")
     diagram = SwitchedController()
