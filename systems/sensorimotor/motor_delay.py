@@ -21,14 +21,14 @@ SensorimotorParams.motor_noise_additive and .motor_noise_signal.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Context, DiscreteValues
+from pydrake.systems.framework import Context, DiscreteValues
 
-from logbalance.systems.batched import BatchedSystem
+from logbalance.systems.sensorimotor.noise_keyed import NoiseKeyed
 from logbalance.systems.sensorimotor.noise_streams import NoiseStream
 from logbalance.systems.sensorimotor.sensorimotor_params import SensorimotorParams
 
 
-class MotorDelay(BatchedSystem):
+class MotorDelay(NoiseKeyed):
     """The module docstring's system for N instances.
 
     Parameters
@@ -53,7 +53,7 @@ class MotorDelay(BatchedSystem):
         batch_size: int = 1,
         noise_keys=None,
     ):
-        super().__init__(batch_size)
+        super().__init__(batch_size, noise_keys)
         n = self.batch_size
         _, delays = params.delay_steps(period)
         self.delays = delays
@@ -63,8 +63,6 @@ class MotorDelay(BatchedSystem):
         self._buffer = self.DeclareDiscreteState(held.reshape(-1)) if slots > 1 else None
         self._draws = self.DeclareDiscreteState(np.zeros(n * 4))
         self._count = self.DeclareDiscreteState(np.zeros(1))
-        keys = np.column_stack([np.zeros(n), np.arange(n)]) if noise_keys is None else noise_keys
-        self._keys = self.DeclareNumericParameter(BasicVector(np.asarray(keys, float).reshape(-1)))
         stream = NoiseStream("motor", 4)
         columns = np.arange(2)
 
@@ -102,26 +100,3 @@ class MotorDelay(BatchedSystem):
         # One event at every sample k h from t = 0, at the same instants as the controller's: the buffer
         # takes u[k-1] from k = 1 on (the command before t = 0 is tau_eq); the draws of period k are taken.
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, update)
-
-    def noise_keys(self, context: Context) -> np.ndarray:
-        """(N, 2) int keys (seed, draw index) of the instances' noise in ``context``.
-
-        Parameters
-        ----------
-        context : Context
-            This system's context.
-        """
-        return np.rint(context.get_numeric_parameter(self._keys).get_value()).astype(np.int64).reshape(-1, 2)
-
-    def set_noise_keys(self, context: Context, keys: np.ndarray) -> None:
-        """Set the (N, 2) keys (seed, draw index) of the instances' noise in ``context``.
-
-        Parameters
-        ----------
-        context : Context
-            This system's context.
-        keys : int array (N, 2)
-            Per instance (the study's seed, the scenario's draw index).
-        """
-        values = np.asarray(keys, dtype=np.int64).reshape(self.batch_size, 2).astype(float)
-        context.get_mutable_numeric_parameter(self._keys).SetFromVector(values.reshape(-1))

@@ -23,9 +23,9 @@ instance's key (noise_streams), white or first-order coloured.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Context, DiscreteValues
+from pydrake.systems.framework import Context, DiscreteValues
 
-from logbalance.systems.batched import BatchedSystem
+from logbalance.systems.sensorimotor.noise_keyed import NoiseKeyed
 from logbalance.systems.sensorimotor.noise_streams import NoiseStream
 from logbalance.systems.sensorimotor.sensorimotor_params import SensorimotorParams
 
@@ -50,7 +50,7 @@ def sensor_to_state(noise: np.ndarray) -> np.ndarray:
     return out
 
 
-class SensoryDelay(BatchedSystem):
+class SensoryDelay(NoiseKeyed):
     """The module docstring's system for N instances.
 
     Parameters
@@ -66,7 +66,7 @@ class SensoryDelay(BatchedSystem):
     """
 
     def __init__(self, params: SensorimotorParams, period: float, batch_size: int = 1, noise_keys=None):
-        super().__init__(batch_size)
+        super().__init__(batch_size, noise_keys)
         n = self.batch_size
         delays, _ = params.delay_steps(period)
         self.delays = delays
@@ -75,8 +75,6 @@ class SensoryDelay(BatchedSystem):
         self._buffer = self.DeclareDiscreteState(np.zeros(n * slots * 6))
         self._colour = self.DeclareDiscreteState(np.zeros(n * 6))
         self._count = self.DeclareDiscreteState(np.zeros(1))
-        keys = np.column_stack([np.zeros(n), np.arange(n)]) if noise_keys is None else noise_keys
-        self._keys = self.DeclareNumericParameter(BasicVector(np.asarray(keys, float).reshape(-1)))
         std = np.asarray(params.sensory_noise_std, float)
         a = params.noise_coefficient(period)
         stream = NoiseStream("sensory", 6)
@@ -127,26 +125,3 @@ class SensoryDelay(BatchedSystem):
         )
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, update)
         self.DeclareInitializationDiscreteUpdateEvent(initialize)
-
-    def noise_keys(self, context: Context) -> np.ndarray:
-        """(N, 2) int keys (seed, draw index) of the instances' noise in ``context``.
-
-        Parameters
-        ----------
-        context : Context
-            This system's context.
-        """
-        return np.rint(context.get_numeric_parameter(self._keys).get_value()).astype(np.int64).reshape(-1, 2)
-
-    def set_noise_keys(self, context: Context, keys: np.ndarray) -> None:
-        """Set the (N, 2) keys (seed, draw index) of the instances' noise in ``context``.
-
-        Parameters
-        ----------
-        context : Context
-            This system's context.
-        keys : int array (N, 2)
-            Per instance (the study's seed, the scenario's draw index).
-        """
-        values = np.asarray(keys, dtype=np.int64).reshape(self.batch_size, 2).astype(float)
-        context.get_mutable_numeric_parameter(self._keys).SetFromVector(values.reshape(-1))
