@@ -79,6 +79,11 @@ def _fake_install(tmp_path: Path, source: Path, direct_url: dict | None, module:
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: logbalance\nVersion: 0.1.0\n")
     digest = base64.urlsafe_b64encode(hashlib.sha256(module).digest()).rstrip(b"=").decode()
     (info / "RECORD").write_text(f"logbalance/results/provenance.py,sha256={digest},{len(module)}\n")
+    # The installed file itself, as an install has it (Python 3.12's Distribution.files lists only
+    # the files that exist).
+    installed = tmp_path / "site" / "logbalance" / "results" / "provenance.py"
+    installed.parent.mkdir(parents=True)
+    installed.write_bytes(module)
     if direct_url is not None:
         (info / "direct_url.json").write_text(json.dumps(direct_url))
     return PathDistribution(info)
