@@ -17,52 +17,16 @@ from pathlib import Path
 
 import psutil
 import pytest
+from study_texts import STUDY_24, TINY
 
 from logbalance.cli import main
-
-#: 12 chunks of 2 short scenarios: a few seconds on two workers, long enough to be signalled mid-run.
-STUDY = """\
-name = "lifecycle"
-seed = 5
-runs = 24
-horizon = 0.2
-chunk_size = 2
-
-[stabilization]  # inside the short horizon
-window = 0.05
-
-[initial]
-family = "rigid_lean"
-com_x = {dist = "normal", mean = 0.0, std = 0.01}
-
-[kicks]
-count = 1
-window = 0.1
-duration = 0.05
-"""
-
-#: The smallest study: 4 scenarios, 2 chunks, 50 ms each.
-TINY = """\
-seed = 1
-runs = 4
-horizon = 0.05
-chunk_size = 2
-
-[stabilization]  # inside the short horizon
-window = 0.05
-
-[kicks]
-count = 1
-window = 0.05
-duration = 0.01
-"""
 
 #: Seconds a worker may outlive its run (it looks at its parent every executors.WATCH_POLL s; the
 #: bound leaves room for a loaded machine and still fails a worker that stays).
 OUTLIVE = 6.0
 
 
-def write_spec(tmp_path: Path, text: str = STUDY) -> Path:
+def write_spec(tmp_path: Path, text: str = STUDY_24) -> Path:
     path = tmp_path / "study.toml"
     path.write_text(text)
     return path
@@ -195,7 +159,7 @@ def test_local_workers_of_either_start_method_end_with_their_run(tmp_path, start
 
 
 def test_sigterm_ends_the_run_as_ctrl_c_does_and_a_rerun_completes(tmp_path):
-    spec, out = write_spec(tmp_path, STUDY.replace("runs = 24", "runs = 12")), tmp_path / "out"  # 6 chunks
+    spec, out = write_spec(tmp_path, STUDY_24.replace("runs = 24", "runs = 12")), tmp_path / "out"  # 6 chunks
     process = start_run(tmp_path, spec, out, "--workers", "2")
     procs: list[psutil.Process] = []
     try:
@@ -231,7 +195,7 @@ def test_sigterm_ends_the_run_as_ctrl_c_does_and_a_rerun_completes(tmp_path):
 
 
 def test_a_second_run_into_the_same_directory_is_refused_naming_the_first(tmp_path):
-    spec, out = write_spec(tmp_path, STUDY.replace("runs = 24", "runs = 60")), tmp_path / "out"
+    spec, out = write_spec(tmp_path, STUDY_24.replace("runs = 24", "runs = 60")), tmp_path / "out"
     first = start_run(tmp_path, spec, out, "--workers", "1", "--quiet", log="first.log")
     procs: list[psutil.Process] = []
     try:

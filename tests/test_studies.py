@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from study_texts import STUDY_24, TINY
 
 from logbalance.cli import main
 from logbalance.results.chunks import chunk_records
@@ -62,43 +63,6 @@ std = 120.0
 [record]
 scenarios = [0, 5]
 period = 0.01
-"""
-
-#: A study of 12 chunks of 2 scenarios each, for the kill-and-resume test.
-STUDY_24 = """\
-name = "t24"
-seed = 5
-runs = 24
-horizon = 0.2
-chunk_size = 2
-
-[stabilization]  # inside the short horizon
-window = 0.05
-
-[initial]
-family = "rigid_lean"
-com_x = {dist = "normal", mean = 0.0, std = 0.01}
-
-[kicks]
-count = 1
-window = 0.1
-duration = 0.05
-"""
-
-#: The smallest study: 4 scenarios, 2 chunks, 50 ms each.
-TINY = """\
-seed = 1
-runs = 4
-horizon = 0.05
-chunk_size = 2
-
-[stabilization]  # inside the short horizon
-window = 0.05
-
-[kicks]
-count = 1
-window = 0.05
-duration = 0.01
 """
 
 
