@@ -70,6 +70,76 @@ def _controller_outputs(controller: Diagram, x: np.ndarray, integral: float, cas
     return tau, theta_des
 
 
+@dataclass(frozen=True)
+class LinearLoop:
+    """The linearized sampled-data plant and controller at the equilibrium, in one case.
+
+    Attributes
+    ----------
+    phi, gamma : arrays (6, 6), (6, 2)
+        The plant's zero-order-hold discretization over h.
+    k_x, k_i : arrays (2, 6), (2,)
+        d tau / d x and d tau / d I of the controller [N m per unit].
+    e_x : array (6,)
+        d (theta_des - theta) / dx, the PID integral's input.
+    period : float
+        The control period h [s].
+    """
+
+    phi: np.ndarray
+    gamma: np.ndarray
+    k_x: np.ndarray
+    k_i: np.ndarray
+    e_x: np.ndarray
+    period: float
+
+
+def plant_map(body: BodyParams, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Phi, Gamma) of the body linearized at its equilibrium, held over ``period``.
+
+    Parameters
+    ----------
+    body : BodyParams
+        The body.
+    period : float
+        The control period h [s].
+    """
+    lin = linearize_at_equilibrium(body, output="state")
+    return zoh_discretization(lin.A(), lin.B(), period)
+
+
+def linear_loop(
+    body: BodyParams = BodyParams(), params: ControllerParams = ControllerParams(), case: int = 1
+) -> LinearLoop:
+    """The loop of the module docstring, the controller linearized by central differences.
+
+    Parameters
+    ----------
+    body : BodyParams
+        The plant's body.
+    params : ControllerParams
+        The controller.
+    case : int
+        The supervisor's case, held.
+    """
+    eq = dynamics.equilibrium(body)
+    h = params.control_period
+    phi, gamma = plant_map(body, h)
+    controller = build_switched_controller(body=body, params=params)
+    step = 1e-7
+    k_x, e_x = np.zeros((2, 6)), np.zeros(6)
+    for j in range(6):
+        dx = np.zeros(6)
+        dx[j] = step
+        tau_p, des_p = _controller_outputs(controller, eq.state + dx, 0.0, case)
+        tau_m, des_m = _controller_outputs(controller, eq.state - dx, 0.0, case)
+        k_x[:, j] = (tau_p - tau_m) / (2 * step)
+        e_x[j] = ((des_p - (eq.state[0] + dx[0])) - (des_m - (eq.state[0] - dx[0]))) / (2 * step)
+    tau_p, _ = _controller_outputs(controller, eq.state, step, case)
+    tau_m, _ = _controller_outputs(controller, eq.state, -step, case)
+    return LinearLoop(phi, gamma, k_x, (tau_p - tau_m) / (2 * step), e_x, h)
+
+
 def sampled_data_stability(
     body: BodyParams = BodyParams(), params: ControllerParams = ControllerParams(), case: int = 1
 ) -> SampledDataStability:
@@ -84,24 +154,8 @@ def sampled_data_stability(
     case : int
         The supervisor's case held fixed (1, 2 or 3).
     """
-    eq = dynamics.equilibrium(body)
-    h = params.control_period
-    lin = linearize_at_equilibrium(body, output="state")
-    phi, gamma = zoh_discretization(lin.A(), lin.B(), h)
-    controller = build_switched_controller(body=body, params=params)
-    step = 1e-7
-    k_x = np.zeros((2, 6))
-    e_x = np.zeros(6)
-    for j in range(6):
-        dx = np.zeros(6)
-        dx[j] = step
-        tau_p, des_p = _controller_outputs(controller, eq.state + dx, 0.0, case)
-        tau_m, des_m = _controller_outputs(controller, eq.state - dx, 0.0, case)
-        k_x[:, j] = (tau_p - tau_m) / (2 * step)
-        e_x[j] = ((des_p - (eq.state[0] + dx[0])) - (des_m - (eq.state[0] - dx[0]))) / (2 * step)
-    tau_p, _ = _controller_outputs(controller, eq.state, step, case)
-    tau_m, _ = _controller_outputs(controller, eq.state, -step, case)
-    k_i = (tau_p - tau_m) / (2 * step)
+    loop = linear_loop(body, params, case)
+    h, phi, gamma, k_x, k_i, e_x = loop.period, loop.phi, loop.gamma, loop.k_x, loop.k_i, loop.e_x
     closed = np.zeros((7, 7))
     closed[:6, :6] = phi + gamma @ k_x
     closed[:6, 6] = gamma @ k_i

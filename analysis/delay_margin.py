@@ -1,6 +1,6 @@
 """The critical feedback delay of the linearized sampled-data loop, with and without a state predictor.
 
-The loop of ``closed_loop_stability`` (plant x[k+1] = Phi x[k] + Gamma v[k],
+The loop of ``closed_loop_stability.linear_loop`` (plant x[k+1] = Phi x[k] + Gamma v[k],
 controller u[k] = K_x x_c[k] + K_I I[k], I[k+1] = I[k] + h E x_c[k], x_c the
 state the controller acts on) with a total delay of D = d_s + d_m periods, as
 shift-register states:
@@ -18,87 +18,13 @@ the unit circle.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from logbalance.analysis.closed_loop_stability import _controller_outputs
+from logbalance.analysis.closed_loop_stability import LinearLoop
 from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
-from logbalance.plants.human_on_log import linearize_at_equilibrium
 from logbalance.systems.torque_controller.controller_params import ControllerParams
-from logbalance.systems.torque_controller.design_models import zoh_discretization
 from logbalance.systems.torque_controller.switched_controller import build_switched_controller
-
-
-@dataclass(frozen=True)
-class LinearLoop:
-    """The linearized sampled-data plant and controller at the equilibrium, in one case.
-
-    Attributes
-    ----------
-    phi, gamma : arrays (6, 6), (6, 2)
-        The plant's zero-order-hold discretization over h.
-    k_x, k_i : arrays (2, 6), (2,)
-        d tau / d x and d tau / d I of the controller [N m per unit].
-    e_x : array (6,)
-        d (theta_des - theta) / dx, the PID integral's input.
-    period : float
-        The control period h [s].
-    """
-
-    phi: np.ndarray
-    gamma: np.ndarray
-    k_x: np.ndarray
-    k_i: np.ndarray
-    e_x: np.ndarray
-    period: float
-
-
-def plant_map(body: BodyParams, period: float) -> tuple[np.ndarray, np.ndarray]:
-    """(Phi, Gamma) of the body linearized at its equilibrium, held over ``period``.
-
-    Parameters
-    ----------
-    body : BodyParams
-        The body.
-    period : float
-        The control period h [s].
-    """
-    lin = linearize_at_equilibrium(body, output="state")
-    return zoh_discretization(lin.A(), lin.B(), period)
-
-
-def linear_loop(
-    body: BodyParams = BodyParams(), params: ControllerParams = ControllerParams(), case: int = 1
-) -> LinearLoop:
-    """The loop of the module docstring, the controller linearized by central differences.
-
-    Parameters
-    ----------
-    body : BodyParams
-        The plant's body.
-    params : ControllerParams
-        The controller.
-    case : int
-        The supervisor's case, held.
-    """
-    eq = dynamics.equilibrium(body)
-    h = params.control_period
-    phi, gamma = plant_map(body, h)
-    controller = build_switched_controller(body=body, params=params)
-    step = 1e-7
-    k_x, e_x = np.zeros((2, 6)), np.zeros(6)
-    for j in range(6):
-        dx = np.zeros(6)
-        dx[j] = step
-        tau_p, des_p = _controller_outputs(controller, eq.state + dx, 0.0, case)
-        tau_m, des_m = _controller_outputs(controller, eq.state - dx, 0.0, case)
-        k_x[:, j] = (tau_p - tau_m) / (2 * step)
-        e_x[j] = ((des_p - dx[0]) - (des_m + dx[0])) / (2 * step)
-    tau_p, _ = _controller_outputs(controller, eq.state, step, case)
-    tau_m, _ = _controller_outputs(controller, eq.state, -step, case)
-    return LinearLoop(phi, gamma, k_x, (tau_p - tau_m) / (2 * step), e_x, h)
 
 
 def delayed_map(

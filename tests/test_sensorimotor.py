@@ -10,10 +10,10 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
+from logbalance.analysis.closed_loop_stability import linear_loop
 from logbalance.analysis.delay_margin import (
     critical_delay,
     delayed_map,
-    linear_loop,
     oscillation_growth,
     spectral_radius,
 )
