@@ -42,6 +42,7 @@ import numpy as np
 from logbalance.plants import dynamics_float
 from logbalance.plants import rolling_contact as rc
 from logbalance.plants.body_params import BodyParams
+from logbalance.plants.symmetric3 import adjugate_solve
 
 Vec2 = rc.Vec2
 
@@ -253,23 +254,8 @@ def solve_symmetric3(m: Any, b: Any) -> Any:
     b : array (..., 3)
         Right-hand sides.
     """
-    a, bb, c = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
-    d, e, f = m[..., 1, 1], m[..., 1, 2], m[..., 2, 2]
-    co_a = d * f - e * e
-    co_b = c * e - bb * f
-    co_c = bb * e - c * d
-    co_d = a * f - c * c
-    co_e = bb * c - a * e
-    co_f = a * d - bb * bb
-    det = a * co_a + bb * co_b + c * co_c
-    r0, r1, r2 = b[..., 0], b[..., 1], b[..., 2]
-    return _stack(
-        [
-            (co_a * r0 + co_b * r1 + co_c * r2) / det,
-            (co_b * r0 + co_d * r1 + co_e * r2) / det,
-            (co_c * r0 + co_e * r1 + co_f * r2) / det,
-        ]
-    )
+    entries = (m[..., 0, 0], m[..., 0, 1], m[..., 0, 2], m[..., 1, 1], m[..., 1, 2], m[..., 2, 2])
+    return _stack(list(adjugate_solve(entries, (b[..., 0], b[..., 1], b[..., 2]))))
 
 
 def uses_float_path(*arrays: Any) -> bool:

@@ -22,6 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from logbalance.plants.body_params import BodyParams
+from logbalance.plants.symmetric3 import adjugate_solve
 
 
 class Terms(NamedTuple):
@@ -147,19 +148,9 @@ def _generalized_force(
 
 def _solve(m: tuple[np.ndarray, ...], r: tuple[np.ndarray, ...]) -> np.ndarray:
     """x (N, 3) with M x = r by the adjugate, as ``dynamics.solve_symmetric3``."""
-    a, bb, c, d, e, f = m
-    co_a = d * f - e * e
-    co_b = c * e - bb * f
-    co_c = bb * e - c * d
-    co_d = a * f - c * c
-    co_e = bb * c - a * e
-    co_f = a * d - bb * bb
-    det = a * co_a + bb * co_b + c * co_c
-    r0, r1, r2 = r
-    out = np.empty((len(a), 3))
-    out[:, 0] = (co_a * r0 + co_b * r1 + co_c * r2) / det
-    out[:, 1] = (co_b * r0 + co_d * r1 + co_e * r2) / det
-    out[:, 2] = (co_c * r0 + co_e * r1 + co_f * r2) / det
+    x0, x1, x2 = adjugate_solve(m, r)
+    out = np.empty((len(m[0]), 3))
+    out[:, 0], out[:, 1], out[:, 2] = x0, x1, x2
     return out
 
 
