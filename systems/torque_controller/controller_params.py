@@ -351,6 +351,30 @@ class CaptureFilterParams:
 
 
 @dataclass(frozen=True)
+class HipForceObserverParams:
+    """The observer of a push on the hip (systems/torque_controller/hip_force_observer.py).
+
+    Attributes
+    ----------
+    enabled : bool
+        Estimate the external force on the hip from consecutive samples and the
+        applied torque and give it to the safety filter, whose contact and
+        range rows then account for a push one control period after it starts
+        (and whose contact rows also hold without it, as the push may end
+        within the period); False: they assume no push.
+    threshold : float
+        [N], >= 0: the detection threshold, below which no push is reported
+        (it covers the estimate's own error, of order 1 N in fast motion).
+    """
+
+    enabled: bool = False
+    threshold: float = 5.0
+
+    def __post_init__(self) -> None:
+        check_fields(self, "threshold", bound="nonnegative")
+
+
+@dataclass(frozen=True)
 class ControllerParams:
     """The switched multi-layer torque controller.
 
@@ -398,6 +422,8 @@ class ControllerParams:
         The contact's conditions and the verdict's torque limits in the safety filter.
     capture : CaptureFilterParams
         Case 3's capture filter on the hip torque.
+    hip_force_observer : HipForceObserverParams
+        The estimate of a push on the hip that the safety filter takes into account.
     """
 
     control_period: float = 1e-3
@@ -415,6 +441,7 @@ class ControllerParams:
     range_filter: RangeFilterParams = field(default_factory=RangeFilterParams)
     contact_filter: ContactFilterParams = field(default_factory=ContactFilterParams)
     capture: CaptureFilterParams = field(default_factory=CaptureFilterParams)
+    hip_force_observer: HipForceObserverParams = field(default_factory=HipForceObserverParams)
 
     @property
     def com_handover_case3(self) -> float | None:
@@ -446,6 +473,7 @@ class ControllerParams:
             "range_filter": RangeFilterParams,
             "contact_filter": ContactFilterParams,
             "capture": CaptureFilterParams,
+            "hip_force_observer": HipForceObserverParams,
         }
         for name, expected in nested.items():
             if not isinstance(getattr(self, name), expected):

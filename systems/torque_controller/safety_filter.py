@@ -56,13 +56,16 @@ def contact_rows(
     mu: float,
     min_normal_force: float,
     affine: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    hip_force: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(G, b), shapes (N, 3, 2) and (N, 3): F_n >= min_normal_force and |F_t| <= mu F_n as G tau <= b.
 
     x is (N, 6) [theta, alpha, beta, rates]; rows in N: -F_n <= -F_min,
     F_t - mu F_n <= 0, -F_t - mu F_n <= 0, with F_n, F_t the log's force on
-    the foot [N] under torques tau and no hip force. ``affine`` is
-    ``dynamics.affine_in_torques`` at x, computed here when not given.
+    the foot [N] under torques tau and the hip force ``hip_force`` (none when
+    None). ``affine`` is q'' affine in the torques at x under that hip force
+    (``dynamics.affine_in_torques``, its drift with the force's part added),
+    computed here when not given.
 
     Parameters
     ----------
@@ -75,15 +78,18 @@ def contact_rows(
     min_normal_force : float
         The least normal force it keeps [N].
     affine : tuple or None
-        dynamics.affine_in_torques at x, or None to compute it.
+        q'' affine in the torques at x under ``hip_force``, or None to compute it.
+    hip_force : array (N, 2) or None
+        The force on the hip [F_x, F_y] [N], world frame; None: none.
     """
     q, v = x[:, :3], x[:, 3:]
     theta = q[:, 0]
-    drift, per_tau1, per_tau2 = dynamics.affine_in_torques(q, v, body) if affine is None else affine
     no_force = np.zeros((len(x), 2))
+    force = no_force if hip_force is None else hip_force
+    drift, per_tau1, per_tau2 = affine_under_force(x, body, hip_force) if affine is None else affine
     at_rest = np.zeros_like(v)
     weight = body.total_mass * body.g
-    f_n0, f_t0 = rc.split_contact_force(dynamics.contact_force(q, v, drift, no_force, body), theta)
+    f_n0, f_t0 = rc.split_contact_force(dynamics.contact_force(q, v, drift, force, body), theta)
     per_unit = []
     for per_tau in (per_tau1, per_tau2):
         # The force's part linear in the torque: Newton with the rates and gravity taken out.
@@ -102,6 +108,31 @@ def contact_rows(
     return g, b
 
 
+def affine_under_force(
+    x: np.ndarray, body: BodyParams, hip_force: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(a0, a1, a2), each (N, 3): q'' = a0 + a1 tau1 + a2 tau2 at x under the hip force [rad/s^2].
+
+    ``dynamics.affine_in_torques`` when ``hip_force`` is None; otherwise its
+    drift is q'' at zero torque under the force (M^-1 (J1^T F_hip - c - g));
+    the torques' parts do not depend on the force.
+
+    Parameters
+    ----------
+    x : array (N, 6)
+        Plant states [theta, alpha, beta, rates].
+    body : BodyParams
+        The body.
+    hip_force : array (N, 2) or None
+        The force on the hip [F_x, F_y] [N], world frame; None: none.
+    """
+    q, v = x[:, :3], x[:, 3:]
+    drift, per_tau1, per_tau2 = dynamics.affine_in_torques(q, v, body)
+    if hip_force is not None:
+        drift = dynamics.forward_dynamics(q, v, np.zeros((len(x), 2)), hip_force, body)
+    return drift, per_tau1, per_tau2
+
+
 class SafetyFilter(BatchedSystem):
     """Inputs ``tau1``, ``tau2`` (commanded, N m) and ``state``; outputs ``tau1``, ``tau2``, filtered.
 
@@ -110,7 +141,10 @@ class SafetyFilter(BatchedSystem):
     the joint-range level when ``range_params.enabled``; ``contact`` (with
     ``limits``, the verdict's) the contact level when ``contact.enabled``.
     It acts before the actuators (JointTorques), so a torque-rate limit
-    still bounds what is applied.
+    still bounds what is applied. With ``observed_hip_force`` it has an input
+    ``hip_force`` [N] (N, 2), the estimated push on the hip
+    (hip_force_observer.HipForceObserver), that both levels' rows take into
+    account; without, they assume none.
     """
 
     def __init__(
@@ -123,6 +157,7 @@ class SafetyFilter(BatchedSystem):
         lower: np.ndarray,
         upper: np.ndarray,
         batch_size: int = 1,
+        observed_hip_force: bool = False,
     ):
         super().__init__(batch_size)
         lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
@@ -131,17 +166,40 @@ class SafetyFilter(BatchedSystem):
         self.declare_input("tau1", 1)
         self.declare_input("tau2", 1)
         self.declare_input("state", 6)
+        inputs = ("tau1", "tau2", "state")
+        if observed_hip_force:
+            self.declare_input("hip_force", 2)
+            inputs += ("hip_force",)
 
-        def filtered(context):
-            x = self.read(context, "state")
-            command = np.clip(interleave(self.read(context, "tau1"), self.read(context, "tau2")), lo, hi)
+        def program(x, command, force):
             # q'' affine in the torques at the sample: one solve serves both levels' rows.
-            affine = dynamics.affine_in_torques(x[:, :3], x[:, 3:], body)
+            affine = affine_under_force(x, body, force)
             levels = []
             if contact.enabled:
-                levels.append(contact_rows(x, body, mu_c, f_min_c, affine))
+                rows = contact_rows(x, body, mu_c, f_min_c, affine, force)
+                if force is not None:
+                    # The push may end within the period: the contact must hold without it too.
+                    free = contact_rows(x, body, mu_c, f_min_c, affine_under_force(x, body, None))
+                    rows = tuple(np.concatenate([a, b], axis=1) for a, b in zip(rows, free, strict=True))
+                levels.append(rows)
             if range_params.enabled:
                 levels.append(barrier_rows(x, body, ranges, range_params.rate, range_params.margin, affine))
             return nearest_feasible(command, levels, lo, hi)
 
-        self.declare_direct_outputs((("tau1", 1), ("tau2", 1)), filtered, ("tau1", "tau2", "state"))
+        def filtered(context):
+            x = self.read(context, "state")
+            command = np.clip(interleave(self.read(context, "tau1"), self.read(context, "tau2")), lo, hi)
+            if not observed_hip_force:
+                return program(x, command, None)
+            force = self.read(context, "hip_force")
+            # Instances with no push seen take the program without one (the same numbers as
+            # without the observer); the program is per instance, so the split changes no bit.
+            pushed = (force != 0.0).any(axis=1)
+            out = np.empty_like(command)
+            if (~pushed).any():
+                out[~pushed] = program(x[~pushed], command[~pushed], None)
+            if pushed.any():
+                out[pushed] = program(x[pushed], command[pushed], force[pushed])
+            return out
+
+        self.declare_direct_outputs((("tau1", 1), ("tau2", 1)), filtered, inputs)

@@ -24,6 +24,9 @@ COM inside its band. With ``params.contact_filter.enabled`` or
 (SafetyFilter) changes the torques as little as it must to keep, in this
 order, the verdict's torque limits, the contact's friction cone and normal
 force (from ``validity``, the verdict's limits), and every joint in its range.
+With ``params.hip_force_observer.enabled`` as well, ``hip_force_observer``
+(HipForceObserver) estimates a push on the hip from the sample and the
+torque applied over the last period, and the safety filter's rows include it.
 
 .. pydrake_system::
     name: SwitchedController
@@ -63,6 +66,7 @@ from logbalance.systems.torque_controller.foot_angle import (
     ContactToFootAngle,
     FootAngleLimits,
 )
+from logbalance.systems.torque_controller.hip_force_observer import HipForceObserver
 from logbalance.systems.torque_controller.joint_torques import JointTorques, torque_bounds
 from logbalance.systems.torque_controller.safety_filter import SafetyFilter
 from logbalance.systems.torque_controller.supervisor import CaseSupervisor
@@ -181,11 +185,19 @@ def build_switched_controller(
                 lower,
                 upper,
                 n,
+                observed_hip_force=params.hip_force_observer.enabled,
             ),
         )
         c(tau1, safe.GetInputPort("tau1"))
         c(tau2, safe.GetInputPort("tau2"))
         c(sensed, safe.GetInputPort("state"))
+        if params.hip_force_observer.enabled:
+            observer = add(
+                "hip_force_observer", HipForceObserver(body, h, params.hip_force_observer.threshold, n)
+            )
+            c(sensed, observer.GetInputPort("state"))
+            c(torques.GetOutputPort("tau"), observer.GetInputPort("tau"))
+            c(observer.GetOutputPort("hip_force"), safe.GetInputPort("hip_force"))
         tau1, tau2 = safe.GetOutputPort("tau1"), safe.GetOutputPort("tau2")
     c(tau1, torques.GetInputPort("tau1"))
     c(tau2, torques.GetInputPort("tau2"))
