@@ -1,6 +1,7 @@
 """Valid success against feedback delay, with and without the state predictor, on a study's first draws.
 
     python benchmarks/sensorimotor_delay_sweep.py [--study ci_kicks] [--runs 50] [--delays-ms 0 10 20 ...]
+        [--stride 10]
 
 Each delay is all sensory (the predictor's prediction horizon is the total delay
 either way); every run is judged as the study judges it (stabilized and valid,
@@ -18,7 +19,6 @@ from logbalance.studies.simulation_study import scenario_inputs
 from logbalance.studies.spec import load_spec
 from logbalance.systems.loop.simulation import BatchSimulator
 from logbalance.systems.sensorimotor.sensorimotor_params import SensorimotorParams
-from logbalance.systems.torque_controller.switched_controller import build_switched_controller
 
 
 def main() -> None:
@@ -28,6 +28,7 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=50)
     parser.add_argument("--delays-ms", type=int, nargs="+", default=[0, 10, 20, 50, 100, 150, 200])
     parser.add_argument("--variants", nargs="+", default=["none", "predictor"])
+    parser.add_argument("--stride", type=int, default=1, help="SensorimotorParams.predictor_stride")
     args = parser.parse_args()
     spec = load_spec(f"studies/{args.study}.toml")
     inputs = scenario_inputs(spec, Chunk(index=0, scenarios=tuple(range(args.runs)), batch_size=args.runs))
@@ -37,9 +38,10 @@ def main() -> None:
     print("delay_ms variant valid_success stabilized wall_s")
     for variant in args.variants:
         for ms in args.delays_ms:
-            sm = SensorimotorParams(sensory_delay=round(ms * 1e-3 / h) * h, predictor=variant == "predictor")
-            diagram = build_switched_controller(
-                body=p.body, params=p.controller, batch_size=args.runs, validity=p.validity, sensorimotor=sm
+            sm = SensorimotorParams(
+                sensory_delay=round(ms * 1e-3 / h) * h,
+                predictor=variant == "predictor",
+                predictor_stride=args.stride,
             )
             sim = BatchSimulator(
                 body=p.body,
@@ -51,10 +53,11 @@ def main() -> None:
                 integrator=p.integrator,
                 stabilization=p.stabilization,
                 validity=p.validity,
-                controller_diagram=diagram,
+                sensorimotor=sm,
             )
+            keys = [(spec.settings.seed % 2**53, spec.draw_index(i)) for i in range(args.runs)]
             start = time.perf_counter()
-            table = sim.run(inputs.x0, inputs.kicks).metrics
+            table = sim.run(inputs.x0, inputs.kicks, noise_keys=keys).metrics
             wall = time.perf_counter() - start
             print(
                 f"{ms} {variant} {int(table['success'].sum())}/{args.runs} "

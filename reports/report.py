@@ -38,7 +38,10 @@ from pathlib import Path
 
 from logbalance.plants.validation import InputError
 from logbalance.reports.check_sections import assumption_section, criterion_section
+from logbalance.reports.delay_report import delay_section
 from logbalance.reports.document import Doc, to_html, to_markdown
+from logbalance.reports.failure_report import failure_section
+from logbalance.reports.falsification_report import falsification_document, is_falsification
 from logbalance.reports.figure_sections import figure_section, trajectory_section
 from logbalance.reports.headline import headline_section
 from logbalance.reports.provenance import provenance_section
@@ -119,6 +122,9 @@ def write_report(
     fig_dir.mkdir(parents=True, exist_ok=True)
     given = study.manifest.get("name")
     name = given if isinstance(given, str) and given else study.directory.resolve().name
+    if is_falsification(study):
+        doc, title, written = falsification_document(study, fig_dir, name)
+        return _write_documents(doc, out, title, written)
     if "recovered" in study.results:
         doc = Doc()
         doc.heading(f"Recoverable-set report: {name}", 1)
@@ -137,10 +143,12 @@ def write_report(
     success_section(doc, parts, sweeps, study.manifest)
     headline_section(doc, parts, sweeps, study.manifest)
     invalid_section(doc, parts)
+    failure_section(doc, study)
     written = recoverable_section(doc, sweeps, study.manifest, recoverable, fig_dir) if recoverable else []
     outcomes_section(doc, parts)
     torque_section(doc, parts)
     written += figure_section(doc, parts, sweeps, fig_dir)
+    written += delay_section(doc, study, fig_dir)
     written += trajectory_section(doc, study, scenario, fig_dir)
     criterion_section(doc, parts, study.manifest)
     assumption_section(doc, parts, study.manifest)

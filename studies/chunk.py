@@ -5,10 +5,12 @@ from __future__ import annotations
 import os
 import socket
 from dataclasses import dataclass, field
+from typing import Any
 
 import pandas as pd
 
 from logbalance.plants.body_params import BodyParams
+from logbalance.results.schema import CHUNK, ERROR, SCENARIO, conform
 
 #: The least batch size. A matrix product over a batch takes another BLAS kernel (and rounding) for
 #: a single row than for several; the controller's gains avoid it (systems.batched.apply_gain) but
@@ -99,3 +101,22 @@ def worker_result(
         host=socket.gethostname(),
         pid=os.getpid(),
     )
+
+
+def labelled_error_result(spec: Any, chunk: Chunk, message: str) -> ChunkResult:
+    """Error rows for a chunk that could not be run: scenario, chunk, the swept values' labels, the message.
+
+    Parameters
+    ----------
+    spec : StudySpec
+        The study (its ``labels`` and ``values`` name each scenario's swept values).
+    chunk : Chunk
+        The chunk that failed.
+    message : str
+        Why, one line.
+    """
+    rows = [
+        {SCENARIO: i, CHUNK: chunk.index, **spec.labels(spec.values(i)), ERROR: message}
+        for i in chunk.scenarios
+    ]
+    return ChunkResult(frame=conform(pd.DataFrame(rows)))

@@ -14,6 +14,8 @@ from typing import Any, Protocol
 import pandas as pd
 
 from logbalance.studies.chunk import Chunk, ChunkResult
+from logbalance.studies.failure_study import FAILURE_EXPLANATION
+from logbalance.studies.falsification_study import FALSIFICATION
 from logbalance.studies.recoverable_study import RECOVERABLE_SET
 from logbalance.studies.simulation_study import SIMULATION
 
@@ -29,7 +31,7 @@ class StudyKind(Protocol):
     name : str
         The spec's ``kind``.
     reads : tuple of str
-        The spec tables only this kind reads; another kind refuses them.
+        The spec tables this kind reads beyond the shared ones; a kind that reads none of them refuses them.
     refuses : mapping of str to str
         Spec tables this kind refuses although others read them, with the reason.
     side_tables : tuple of str
@@ -115,10 +117,12 @@ class StudyKind(Protocol):
 
 
 #: Every kind by name; the first is the default.
-REGISTRY: Mapping[str, StudyKind] = MappingProxyType({k.name: k for k in (SIMULATION, RECOVERABLE_SET)})
+REGISTRY: Mapping[str, StudyKind] = MappingProxyType(
+    {k.name: k for k in (SIMULATION, RECOVERABLE_SET, FAILURE_EXPLANATION, FALSIFICATION)}
+)
 #: The kinds' names, for the spec's ``kind`` (``studies.spec.KINDS``).
 KIND_NAMES = tuple(REGISTRY)
-#: The tables only each kind reads (the spec refuses them in a study of another kind).
+#: The tables each kind reads beyond the shared ones (a study of a kind that does not read one refuses it).
 KIND_TABLES: Mapping[str, tuple[str, ...]] = MappingProxyType({k.name: k.reads for k in REGISTRY.values()})
 
 

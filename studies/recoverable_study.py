@@ -30,7 +30,7 @@ from logbalance.analysis.recoverable_set import GUESSES, find_edge
 from logbalance.plants.human_limits import JointRanges
 from logbalance.plants.validation import InputError
 from logbalance.results.schema import CHUNK, ERROR, SCENARIO, conform
-from logbalance.studies.chunk import Chunk, ChunkResult, worker_result
+from logbalance.studies.chunk import Chunk, ChunkResult, labelled_error_result, worker_result
 
 #: The side table of every solve.
 SOLVES = "solves"
@@ -144,11 +144,7 @@ class RecoverableSetKind:
         message : str
             Why, one line.
         """
-        rows = [
-            {SCENARIO: i, CHUNK: chunk.index, **spec.labels(spec.values(i)), ERROR: message}
-            for i in chunk.scenarios
-        ]
-        return ChunkResult(frame=conform(pd.DataFrame(rows)))
+        return labelled_error_result(spec, chunk, message)
 
     def counts(self, table: pd.DataFrame) -> dict[str, Any]:
         """Outcomes: the edges bracketed (a recovered lean found, on a row without error).

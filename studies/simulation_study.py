@@ -77,6 +77,7 @@ def simulator_for(p: Any, batch_size: int, max_kicks: int) -> tuple[BatchSimulat
                 stabilization=p.stabilization,
                 muscles=p.muscles,
                 twin=p.twin,
+                sensorimotor=p.sensorimotor,
             )
             _SIMULATORS[key] = (simulator, threading.Lock())
         return _SIMULATORS[key]
@@ -100,6 +101,8 @@ class ScenarioInputs:
         (n,) start [s] of each scenario's last kick, NaN without kicks.
     errors : list of str
         Per scenario, why it could not be built ("" if it could).
+    noise_keys : ndarray
+        (n, 2) keys (the study's seed, the scenario's draw index) of each scenario's noise streams.
     """
 
     table: pd.DataFrame
@@ -108,6 +111,7 @@ class ScenarioInputs:
     kicks: np.ndarray
     last_kick: np.ndarray
     errors: list[str]
+    noise_keys: np.ndarray
 
 
 def scenario_inputs(spec: Any, chunk: Chunk) -> ScenarioInputs:
@@ -148,7 +152,9 @@ def scenario_inputs(spec: Any, chunk: Chunk) -> ScenarioInputs:
     bad = np.array([bool(e) for e in errors])
     for name in initial_columns(x0[:1], p.body):
         table.loc[bad, name] = np.nan
-    return ScenarioInputs(table, p, x0, np.nan_to_num(kicks, nan=0.0), last_kick_start(kicks), errors)
+    # The blocks hold keys as float parameters, exact below 2^53 (systems.sensorimotor.noise_keyed).
+    keys = np.array([(spec.settings.seed % 2**53, spec.draw_index(i)) for i in ids], dtype=np.int64)
+    return ScenarioInputs(table, p, x0, np.nan_to_num(kicks, nan=0.0), last_kick_start(kicks), errors, keys)
 
 
 def _simulate(
@@ -157,6 +163,7 @@ def _simulate(
     kicks: np.ndarray,
     record: list[int] | None = None,
     record_period: float | None = None,
+    noise_keys: np.ndarray | None = None,
 ) -> tuple[pd.DataFrame | None, list[str], dict[int, pd.DataFrame]]:
     """Metrics of rows (None if every row failed), an error message per row ("" if none), trajectories.
 
@@ -166,13 +173,15 @@ def _simulate(
     trajectories of a chunk that had to be split are not kept).
     """
     try:
-        result = sim.run(x0, kicks, record=record or (), record_period=record_period)
+        result = sim.run(x0, kicks, record=record or (), record_period=record_period, noise_keys=noise_keys)
         return result.metrics.reset_index(drop=True), [""] * len(x0), result.trajectories
     except Exception as err:  # isolated below, then recorded per scenario
         if len(x0) == 1:
             return None, [f"{type(err).__name__}: {err}"], {}
     h = len(x0) // 2
-    (m1, e1, _), (m2, e2, _) = _simulate(sim, x0[:h], kicks[:h]), _simulate(sim, x0[h:], kicks[h:])
+    keys = (None, None) if noise_keys is None else (noise_keys[:h], noise_keys[h:])
+    (m1, e1, _) = _simulate(sim, x0[:h], kicks[:h], noise_keys=keys[0])
+    (m2, e2, _) = _simulate(sim, x0[h:], kicks[h:], noise_keys=keys[1])
     if m1 is None and m2 is None:
         return None, e1 + e2, {}
     columns = (m1 if m1 is not None else m2).columns
@@ -208,7 +217,7 @@ def run_chunk(spec: Any, chunk: Chunk) -> ChunkResult:
         record = [k for k, j in enumerate(ok) if chunk.scenarios[j] in wanted]
         with lock:
             metrics, run_errors, recorded = _simulate(
-                sim, inputs.x0[ok], inputs.kicks[ok], record, spec.record.period
+                sim, inputs.x0[ok], inputs.kicks[ok], record, spec.record.period, inputs.noise_keys[ok]
             )
         for k, frame in recorded.items():
             scenario = chunk.scenarios[ok[k]]

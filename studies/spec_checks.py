@@ -65,7 +65,7 @@ def check_kind(spec: StudySpec, problems: Problems) -> None:
     kind = spec.settings.kind
     for other, names in KIND_TABLES.items():
         for name in names:
-            if other != kind and name in spec.data:
+            if other != kind and name in spec.data and name not in study_kind(kind).reads:
                 problems.add(f'{spec.source}: [{name}]: only a kind = "{other}" study reads it, not "{kind}"')
     for name, reason in study_kind(kind).refuses.items():
         if name in spec.data:

@@ -5,6 +5,16 @@ and column); ``SpecReader.flatten`` walks a table against the dataclass it
 maps onto and gathers fixed values, grid axes (lists and ranges) and
 distributions by key path. Each key that cannot be read is one problem,
 recorded and skipped, so that every problem of a file is found in one pass.
+
+A field typed ``float | tuple[float, ...]`` (one value for every channel, or
+one per channel, as ``SensorimotorParams.sensory_delay``) reads
+
+- a number: one value for every channel;
+- a list of numbers: one value per channel (a tuple, as a ``tuple`` field reads
+  its list; the dataclass checks the count);
+- a list holding a list: a grid axis, each element a number or a list of
+  per-channel numbers (``[0.0, [0.1, 0.1]]``);
+- a range ``{start, stop, step}`` or a distribution: numbers, as a real field.
 """
 
 from __future__ import annotations
@@ -57,6 +67,20 @@ def unwrap(tp: Any) -> tuple[Any, bool]:
         if len(args) == 1:
             return args[0], len(args) < len(typing.get_args(tp))
     return tp, False
+
+
+def is_channel_union(tp: Any) -> bool:
+    """Whether ``tp`` is ``float | tuple[float, ...]``: one number for every channel, or one per channel.
+
+    Parameters
+    ----------
+    tp : type
+        A field's resolved annotation, unwrapped of None (``unwrap``).
+    """
+    if typing.get_origin(tp) not in (typing.Union, types.UnionType):
+        return False
+    args = set(typing.get_args(tp))
+    return args == {float, tuple[float, ...]}
 
 
 def _type_name(tp: Any) -> str:
@@ -259,8 +283,41 @@ class SpecReader:
                 continue
             self.problems.attempt(self._field, *unwrap(hints[key]), value, path)
 
+    def channels(self, value: Any, path: str) -> float | tuple[float, ...]:
+        """A value of a ``float | tuple[float, ...]`` field: a number, or a list of numbers as a tuple.
+
+        Parameters
+        ----------
+        value : object
+            The value as given (a number, or a list of numbers).
+        path : str
+            Its key path.
+        """
+        if isinstance(value, list):
+            if not value:
+                raise self.error(path, value, "an empty list gives no channel a value")
+            bad = [v for v in value if isinstance(v, bool) or not isinstance(v, (int, float))]
+            if bad:
+                raise self.error(path, value, "a per-channel value must be a list of real numbers")
+            return tuple(self.scalar(float, False, v, path) for v in value)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(
+                path, value, "must be a real number (every channel) or a list of real numbers (per channel)"
+            )
+        return self.scalar(float, False, value, path)
+
+    def _channel_field(self, value: Any, path: str) -> None:
+        if isinstance(value, list) and any(isinstance(v, list) for v in value):
+            self._grid(path, value, [self.channels(v, path) for v in value])
+        elif isinstance(value, dict):
+            self._field(float, False, value, path)
+        else:
+            self.fixed[path] = self.channels(value, path)
+
     def _field(self, tp: Any, optional: bool, value: Any, path: str) -> None:
-        if is_dataclass(tp):
+        if is_channel_union(tp):
+            self._channel_field(value, path)
+        elif is_dataclass(tp):
             if isinstance(value, dict):
                 self.tables.add(path)
                 self.flatten(tp, value, path + ".")

@@ -10,18 +10,21 @@ from dataclasses import dataclass
 from typing import Any
 
 from logbalance.analysis.edge_search import EdgeSearch
+from logbalance.analysis.failure_recovery import FailureRecovery
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_limits import TorqueLimits
 from logbalance.plants.limit_presets import TORQUE_LIMIT_PRESETS
 from logbalance.plants.twin_params import TwinParams
 from logbalance.plants.validation import check_choice
 from logbalance.plants.validity import ValidityLimits
+from logbalance.studies.falsification_params import Falsification
 from logbalance.studies.kinds import KIND_NAMES
 from logbalance.studies.scenarios import InitialCondition, KickProtocol
 from logbalance.systems.loop.fall_monitor import FallCriteria
 from logbalance.systems.loop.simulation import BatchSimulator, IntegratorParams
 from logbalance.systems.loop.stabilization import StabilizationCriterion
 from logbalance.systems.muscle_controller.muscle_controller_params import MuscleControl
+from logbalance.systems.sensorimotor.sensorimotor_params import SensorimotorParams
 from logbalance.systems.torque_controller.controller_params import ControllerParams
 
 #: The spelling of None for optional fields (TOML has no null).
@@ -140,10 +143,13 @@ SECTIONS: dict[str, type] = {
     "stabilization": StabilizationCriterion,
     "plant": PlantChoice,
     "twin": TwinParams,
+    "sensorimotor": SensorimotorParams,
     "initial": InitialCondition,
     "kicks": KickProtocol,
     "record": RecordSettings,
     "recoverable": EdgeSearch,
+    "explanation": FailureRecovery,
+    "falsification": Falsification,
 }
 
 #: The tables that are ParameterSet's fields as they are, each built from its table.
@@ -158,8 +164,10 @@ SIMULATOR_TABLES = (
 )
 #: The tables that choose the plant: ``[plant]`` and, on the twin, ``[twin]`` (ParameterSet.twin).
 PLANT_TABLES = ("plant", "twin")
+#: The table of the nervous system in the loop (ParameterSet.sensorimotor), read only where given.
+SENSORIMOTOR_TABLE = "sensorimotor"
 #: What fixes a closed-loop diagram (BatchSimulator's keywords): scenarios that share these share a simulator.
-PARAMETER_SET_KEYS = (*SIMULATOR_TABLES, *PLANT_TABLES, "horizon")
+PARAMETER_SET_KEYS = (*SIMULATOR_TABLES, *PLANT_TABLES, SENSORIMOTOR_TABLE, "horizon")
 
 
 @dataclass(frozen=True)
@@ -187,6 +195,9 @@ class ParameterSet:
     twin : TwinParams or None
         The MultibodyPlant twin's parameters when ``[plant] model =
         "multibody"``; None: the reduced model.
+    sensorimotor : SensorimotorParams or None
+        Delays, noise and their compensation when the spec has a
+        ``[sensorimotor]`` table; None: none (the controller sees the state).
     """
 
     body: BodyParams
@@ -198,6 +209,7 @@ class ParameterSet:
     stabilization: StabilizationCriterion
     horizon: float
     twin: TwinParams | None = None
+    sensorimotor: SensorimotorParams | None = None
 
 
 def section(path: str) -> str:

@@ -35,6 +35,7 @@ from logbalance.studies.spec_errors import Problems
 from logbalance.studies.spec_tables import (
     PARAMETER_SET_KEYS,
     SECTIONS,
+    SENSORIMOTOR_TABLE,
     SIMULATOR_TABLES,
     ParameterSet,
     PlantChoice,
@@ -191,6 +192,10 @@ class StudySpec:
             for name in SIMULATOR_TABLES
         }
         twin = self._twin(merged, built["validity"], found)
+        sensorimotor = None
+        if SENSORIMOTOR_TABLE in self.tables:
+            table, prefix = SECTIONS[SENSORIMOTOR_TABLE], SENSORIMOTOR_TABLE + "."
+            sensorimotor = build(table, prefix, merged, set(self.tables), self.source, found)
         horizon = merged.get("horizon", self.settings.horizon)
         if not (math.isfinite(horizon) and horizon > 0):
             found.add(f"{self.source}: horizon = {horizon!r}: must be > 0")
@@ -200,7 +205,7 @@ class StudySpec:
             for line in found.lines:
                 problems.add(line)
             return None
-        return ParameterSet(horizon=horizon, twin=twin, **built)
+        return ParameterSet(horizon=horizon, twin=twin, sensorimotor=sensorimotor, **built)
 
     def _twin(
         self, merged: Mapping[str, Any], validity: ValidityLimits | None, found: Problems
@@ -292,6 +297,8 @@ class StudySpec:
         if p.twin is not None:  # the reduced model's resolved study (and identity) has neither table
             sections["plant"] = asdict(PlantChoice(model="multibody"))
             sections["twin"] = asdict(p.twin)
+        if p.sensorimotor is not None:  # a study without the table keeps its resolved study and identity
+            sections[SENSORIMOTOR_TABLE] = asdict(p.sensorimotor)
         sections["initial"] = asdict(self.initial_condition(values))
         sections["kicks"] = asdict(self.kick_protocol(values))
         sections["record"] = asdict(self.record)

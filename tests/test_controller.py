@@ -456,22 +456,41 @@ PREVIOUS = replace(
 )
 
 
+#: When the kicks of the batches below begin [s]; each lasts 0.1 s. From the equilibrium nothing moves
+#: before a kick, so a kick at 0.2 s is followed by what a kick at 1.0 s is (checked on SLIDING's kicks:
+#: every metric after the kick equal to 1e-11 with the times shifted by 0.8 s); each batch but
+#: ``previous`` ends 5 s after the kick.
+KICK_START = 0.2
+
+
 class Runs:
-    """One 6 s batch of a controller: every lean COM_x(0) [m] and kick F_x [N] (over [1.0, 1.1) s,
-    from the equilibrium) that the tests below ask of it, read back by lean or by force.
+    """One batch of a controller over ``horizon`` [s]: every lean COM_x(0) [m] and kick F_x [N] (over
+    [kick_start, kick_start + 0.1) s, from the equilibrium) that the tests below ask of it, read back
+    by lean or by force.
 
     The simulator costs about as much per step for a batch of 1 as for a dozen, and a scenario's
     numbers do not depend on its batch (test_a_scenario_gives_the_same_numbers_in_any_batch), so
     each controller runs once for the whole module.
     """
 
-    def __init__(self, params: ControllerParams, *, leans=(), kicks=(), record=()):
+    def __init__(
+        self,
+        params: ControllerParams,
+        *,
+        leans=(),
+        kicks=(),
+        record=(),
+        kick_start: float = KICK_START,
+        horizon: float = KICK_START + 5.0,
+    ):
         self._rows = {("lean", c): i for i, c in enumerate(leans)}
         self._rows |= {("kick", f): len(leans) + i for i, f in enumerate(kicks)}
         x0 = [rigid_lean(c, P) for c in leans] + [equilibrium(P).state] * len(kicks)
         # A lean's row holds the no-kick schedule BatchSimulator.run gives when kicks is None.
-        schedule = [[[0.0, 0.0, 0.0, 0.0]]] * len(leans) + [[[1.0, 1.1, f, 0.0]] for f in kicks]
-        sim = BatchSimulator(body=P, controller=params, batch_size=len(x0), horizon=6.0)
+        schedule = [[[0.0, 0.0, 0.0, 0.0]]] * len(leans) + [
+            [[kick_start, kick_start + 0.1, f, 0.0]] for f in kicks
+        ]
+        sim = BatchSimulator(body=P, controller=params, batch_size=len(x0), horizon=horizon)
         self._result = sim.run(
             np.array(x0), np.array(schedule), record=[self._rows["kick", f] for f in record]
         )
@@ -491,6 +510,7 @@ class Runs:
 
 @pytest.fixture(scope="module")
 def defaults() -> Runs:
+    # The leans begin at t = 0 and are judged on this batch's last second, [4.2, 5.2] s.
     return Runs(
         ControllerParams(),
         leans=(0.005, -0.005, 0.25, -0.2),
@@ -516,7 +536,10 @@ def sliding() -> Runs:
 
 @pytest.fixture(scope="module")
 def previous() -> Runs:
-    return Runs(PREVIOUS, kicks=(-100.0, 150.0))
+    # Both kicks are falls (the test below), 0.64 s and 1.3 s after the kick: a fall's reason is the first
+    # limit crossed, fixed at its time, so 2 s after the kick decide it as 5 s would (and ``fallen`` says
+    # it came within them).
+    return Runs(PREVIOUS, kicks=(-100.0, 150.0), horizon=KICK_START + 2.0)
 
 
 def test_small_lean_returns_to_the_equilibrium(defaults):
@@ -559,11 +582,13 @@ def test_one_kick_passes_through_the_cases_in_order(force, no_contact, com_x_tab
             assert m["switches"] <= 15 and m["switches_32"] > 0, visited
         assert m["switches"] == sum(m[f"switches_{a}{b}"] for a, b in TRANSITIONS)
         assert 0 < m["case2_longest"] < 1.0
-        assert (traj.loc[traj.t < 1.0, "case"] == 1).all()  # nothing happens before the kick
-        assert (traj.loc[traj.t > 3.0, "case"] == 1).all()  # and it is over within 2 s
-    # The kick acts over exactly [1.0, 1.1); a row holds what acted over (t - h, t].
+        assert (traj.loc[traj.t < KICK_START, "case"] == 1).all()  # nothing happens before the kick
+        assert (traj.loc[traj.t > KICK_START + 2.0, "case"] == 1).all()  # and it is over within 2 s
+    # The kick acts over exactly [KICK_START, KICK_START + 0.1); a row holds what acted over (t - h, t].
     kicked = traj.loc[traj.hip_force_x != 0, "t"]
-    assert kicked.min() == pytest.approx(1.001) and kicked.max() == pytest.approx(1.1)
+    assert kicked.min() == pytest.approx(KICK_START + 0.001) and kicked.max() == pytest.approx(
+        KICK_START + 0.1
+    )
     assert len(kicked) == 100
 
 
@@ -617,8 +642,9 @@ def test_capture_filter_recovers_large_kicks_in_order_where_the_com_x_table_fall
 def test_flat_ground_baseline_fails_where_the_switched_controller_does_not(defaults):
     """The paper: a flat-ground posture controller fails even from COM_x(0) = 5 mm."""
     x0 = rigid_lean(0.005, P)[None]
+    # It falls at about 0.5 s: the fall and its reason are decided then, so 1 s shows what 5 s would.
     flat = BatchSimulator(
-        body=P, batch_size=1, horizon=5.0, controller_diagram=build_flat_ground_controller(body=P)
+        body=P, batch_size=1, horizon=1.0, controller_diagram=build_flat_ground_controller(body=P)
     ).run(x0)
     assert flat.metrics["fallen"].iloc[0]
     # It falls by lifting off the log, and the sample that shows it is in the extremes.
@@ -632,8 +658,9 @@ def test_a_scenario_gives_the_same_numbers_in_any_batch():
     x = np.array([rigid_lean(c, P) for c in (0.004, -0.003, 0.03)])
     kicks = np.zeros((3, 1, 4))
     kicks[2, 0] = [0.2, 0.3, 60.0, 0.0]
-    alone = BatchSimulator(body=P, batch_size=1, horizon=1.0).run(x[2:], kicks[2:]).metrics
-    together = BatchSimulator(body=P, batch_size=4, horizon=1.0).run(x, kicks).metrics
+    # 0.5 s hold the kick and 0.2 s after it, where one row's numbers would show another row's.
+    alone = BatchSimulator(body=P, batch_size=1, horizon=0.5).run(x[2:], kicks[2:]).metrics
+    together = BatchSimulator(body=P, batch_size=4, horizon=0.5).run(x, kicks).metrics
     numeric = alone.select_dtypes("number").columns
     np.testing.assert_array_equal(alone[numeric].to_numpy(), together[numeric].iloc[2:].to_numpy())
 

@@ -133,7 +133,8 @@ def test_closed_loop_takes_a_controller_with_only_tau():
 
 
 def test_batch_simulator_runs_a_controller_with_only_tau():
-    sim = BatchSimulator(body=BODY, batch_size=2, horizon=2.0, controller_diagram=lqr_diagram(2))
+    # 1 s, as in the plain Simulator above, where the same leans are back inside 1 cm by then.
+    sim = BatchSimulator(body=BODY, batch_size=2, horizon=1.0, controller_diagram=lqr_diagram(2))
     assert sim.sample is None
     x0 = np.stack([rigid_lean(0.01, BODY), rigid_lean(-0.01, BODY)])
     table = sim.run(x0).metrics

@@ -253,26 +253,43 @@ def test_a_run_in_a_directory_this_process_holds_is_refused(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "address, says",
+    "address, says, in_process",
     [
-        ("tcp://127.0.0.1", "not HOST:PORT"),
-        ("127.0.0.1:8786", "no protocol"),
-        ("http://127.0.0.1:8786", "unknown protocol"),
-        ("tcp://127.0.0.1:1", "no scheduler answered"),  # a closed port
+        ("tcp://127.0.0.1", "not HOST:PORT", True),
+        ("127.0.0.1:8786", "no protocol", True),
+        ("http://127.0.0.1:8786", "unknown protocol", True),
+        ("tcp://127.0.0.1:1", "no scheduler answered", False),  # a closed port
     ],
 )
-def test_a_bad_dask_address_is_refused_in_one_line_within_seconds(tmp_path, address, says):
+def test_a_bad_dask_address_is_refused_in_one_line_within_seconds(tmp_path, capfd, address, says, in_process):
+    """The closed port through the real command (its exit status and its stderr as a shell sees them);
+    the malformed addresses through ``main`` in this process, where the same words reach stderr and
+    no interpreter start (an import of Drake) is paid per address."""
     pytest.importorskip("distributed")
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "logbalance", "run", str(write_spec(tmp_path, TINY)), "--out", str(out)]
+    args = [
+        "run",
+        str(write_spec(tmp_path, TINY)),
+        "--out",
+        str(out),
+        "--executor",
+        "dask",
+        "--scheduler",
+        address,
+    ]
     begun = time.monotonic()
-    run = subprocess.run(
-        [*command, "--executor", "dask", "--scheduler", address], capture_output=True, text=True, timeout=60
-    )
+    if in_process:
+        returncode = main(args)
+        stderr = capfd.readouterr().err
+    else:
+        run = subprocess.run(
+            [sys.executable, "-m", "logbalance", *args], capture_output=True, text=True, timeout=60
+        )
+        returncode, stderr = run.returncode, run.stderr
     elapsed = time.monotonic() - begun
-    assert run.returncode == 2, run.stderr
-    assert len(run.stderr.strip().splitlines()) == 1 and "Traceback" not in run.stderr
-    assert address in run.stderr and says in run.stderr
+    assert returncode == 2, stderr
+    assert len(stderr.strip().splitlines()) == 1 and "Traceback" not in stderr
+    assert address in stderr and says in stderr
     # Within the 5 s connect timeout and the start-up of a loaded machine; distributed's own 30 s
     # (twice, for a malformed address) would fail it.
     assert elapsed < 20.0, f"refused after {elapsed:.1f} s"

@@ -101,9 +101,13 @@ def test_torque_map_reproduces_unsaturated_torques():
 def test_sampled_data_muscle_loop_is_stable_at_equilibrium(dynamics_on):
     muscles = dataclasses.replace(ON, actuators=MuscleParams(activation_dynamics=dynamics_on))
     s = muscle_loop_stability(P, muscles=muscles)
-    assert s.stable and s.spectral_radius < 0.9995
+    assert s.stable and s.spectral_radius < 0.9999
     finite = s.continuous_equivalent[np.isfinite(s.continuous_equivalent.real)]
-    assert np.all(finite.real < -0.3)  # the slowest mode: about -0.6 +- 7.3j 1/s (oscillatory, as the paper)
+    # The slowest mode is real, about -0.18 1/s (the ankle PID's integral); the next about -3.2 1/s.
+    assert np.all(finite.real < -0.15)
+    assert np.sort(finite.real)[-2] < -3.0
+    # No slow oscillation: every complex mode decays faster than 5 1/s.
+    assert np.all(finite[np.abs(finite.imag) > 1e-6].real < -5.0)
 
 
 @pytest.fixture(scope="module")
@@ -191,8 +195,8 @@ def test_muscle_figure_writes_png_and_svg(tmp_path):
     assert png.stat().st_size > 10_000 and svg.read_text().lstrip().startswith("<?xml")
 
 
-def test_muscle_controller_settles_later_and_oscillates_more_than_the_torque_controller():
-    """The paper: the muscle controller is "more oscillatory" and back "after about 5 seconds"."""
+def test_muscle_controller_settles_by_6_s_as_the_torque_controller_does():
+    """Issue 22: back within 2 mm by 6 s (the paper's "about 5 seconds"), no longer oscillating."""
     from logbalance.systems.loop.fall_monitor import SETTLE_BAND
 
     x0 = np.array([rigid_lean(0.01, P), rigid_lean(0.25, P)])
@@ -200,8 +204,8 @@ def test_muscle_controller_settles_later_and_oscillates_more_than_the_torque_con
     muscle = BatchSimulator(body=P, batch_size=2, horizon=7.0, muscles=ON).run(x0).metrics
     assert torque["stabilized"][0] and muscle["stabilized"][0]
     assert 0.1 < torque["settle_time"][0] < 3.0 and torque["com_x_crossings"][0] <= 3
-    assert 3.0 < muscle["settle_time"][0] < 6.9
-    assert muscle["com_x_crossings"][0] >= 5 * max(torque["com_x_crossings"][0], 1)
+    assert 0.1 < muscle["settle_time"][0] < 3.0
+    assert muscle["com_x_crossings"][0] <= 3
     # After settle_time the run never leaves the band again (checked on the final state).
     assert abs(muscle["final_COM_x"][0]) < SETTLE_BAND
     # A fall has no settling time.

@@ -8,11 +8,15 @@ import pandas as pd
 from logbalance.cli import main
 from logbalance.results.mcap_log import read_mcap
 
+#: Two leans that fall (at 0.2 s and at once) and two that are held: 1 s, judged on its last 0.5 s, tells
+#: them apart as 2 s judged on 1 s do (the same four outcomes), at half the simulated time.
 SPEC = """
 name = "record_test"
 seed = 1
-horizon = 2.0
+horizon = 1.0
 chunk_size = 4
+[stabilization]
+window = 0.5
 [initial]
 family = "rigid_lean"
 com_x = [0.25, 0.0, 0.3, 0.005]
@@ -30,6 +34,6 @@ def test_record_logs_the_first_stabilized_and_fallen_runs_as_they_ran(tmp_path):
     assert sorted(frames) == [0, 1]  # the first fallen (0) and the first stabilized (1)
     for i, frame in frames.items():
         last = frame.iloc[-1]
-        assert last["t"] == 2.0
+        assert last["t"] == 1.0
         final = [results.loc[i, f"final_{n}"] for n in ("theta", "alpha", "beta")]
         np.testing.assert_array_equal([last["theta"], last["alpha"], last["beta"]], final)

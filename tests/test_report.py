@@ -229,40 +229,50 @@ def study_dir(tmp_path_factory):
 
     directory = tmp_path_factory.mktemp("study")
     horizon, criterion = 1.0, StabilizationCriterion(window=0.5)
-    sim = BatchSimulator(body=BODY, batch_size=8, horizon=horizon, stabilization=criterion)
     frames, trajectories = [], []
 
     coms = np.array([-0.006, -0.004, -0.002, 0.0, 0.002, 0.004, 0.006])
-    x0 = np.array([initial_state(InitialCondition(family="rigid_lean", com_x=c), BODY) for c in coms])
-    sweep = sim.run(x0, record=[3], record_period=0.01)
-    none = np.full((len(coms), 0, 4), np.nan)
+    sweep_x0 = np.array([initial_state(InitialCondition(family="rigid_lean", com_x=c), BODY) for c in coms])
+    protocol = KickProtocol(count=3, window=0.5, duration=0.1, mean=0.0, std=40.0)
+    kicks = stack_kicks([kick_schedule(protocol, 7, i) for i in range(8)], 3)
+    kicked_x0 = np.tile(initial_state(InitialCondition(), BODY), (8, 1))
+    # The sweep (no kicks: zero-force rows, as BatchSimulator pads a batch) and the kicked runs in one
+    # batch: a scenario's numbers do not depend on its batch (tests/test_controller.py), and a step costs
+    # about as much for 15 rows as for 7.
+    n = len(coms)
+    sim = BatchSimulator(body=BODY, batch_size=n + 8, horizon=horizon, stabilization=criterion)
+    both = sim.run(
+        np.concatenate([sweep_x0, kicked_x0]),
+        np.concatenate([np.zeros((n, 3, 4)), kicks]),
+        record=[3, n],
+        record_period=0.01,
+    )
+    sweep_metrics = both.metrics.iloc[:n].reset_index(drop=True)
+    kicked_metrics = both.metrics.iloc[n:].reset_index(drop=True)
+
+    none = np.full((n, 0, 4), np.nan)
     frames.append(
         pd.DataFrame(
             {
                 "initial.com_x": coms,
                 **kick_columns(none, 3),
-                **initial_columns(x0, BODY),
+                **initial_columns(sweep_x0, BODY),
                 "reentry_case1_after_last_kick": np.nan,
             }
-        ).join(sweep.metrics)
+        ).join(sweep_metrics)
     )
-    trajectories.append(sweep.trajectories[3])
-
-    protocol = KickProtocol(count=3, window=0.5, duration=0.1, mean=0.0, std=40.0)
-    kicks = stack_kicks([kick_schedule(protocol, 7, i) for i in range(8)], 3)
-    x0 = np.tile(initial_state(InitialCondition(), BODY), (8, 1))
-    kicked = sim.run(x0, kicks, record=[0], record_period=0.01)
+    trajectories.append(both.trajectories[3])
     frames.append(
         pd.DataFrame(
             {
                 "initial.com_x": 0.0,
                 **kick_columns(kicks, 3),
-                **initial_columns(x0, BODY),
-                "reentry_case1_after_last_kick": _reentry(kicked.metrics, kicks),
+                **initial_columns(kicked_x0, BODY),
+                "reentry_case1_after_last_kick": _reentry(kicked_metrics, kicks),
             }
-        ).join(kicked.metrics)
+        ).join(kicked_metrics)
     )
-    trajectories.append(kicked.trajectories[0])
+    trajectories.append(both.trajectories[n])
 
     results = pd.concat(frames, ignore_index=True)
     error = results.iloc[[0]].copy()
@@ -659,17 +669,25 @@ def test_limit_names_are_the_simulators():
     assert tuple(f"margin_{name}" for name in st.LIMITS) == validity.MARGIN_COLUMNS
 
 
-def test_reports_do_not_import_the_runner():
+@pytest.fixture(scope="module")
+def modules_reports_import() -> list[str]:
+    """Every module a fresh interpreter holds after importing the report, the regression gate and the
+    recoverable-set report (one interpreter for the tests below: each start imports Drake)."""
     import subprocess
     import sys
 
     code = (
-        "import sys, logbalance.reports.report, logbalance.reports.regression_gate; "
-        "print([m for m in sys.modules if m.startswith(('logbalance.studies.runner', "
-        "'logbalance.studies.exec'))])"
+        "import json, sys, logbalance.reports.report, logbalance.reports.regression_gate, "
+        "logbalance.reports.recoverable; print(json.dumps(sorted(sys.modules)))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == "[]"
+    return json.loads(out)
+
+
+def test_reports_do_not_import_the_runner(modules_reports_import):
+    assert "logbalance.reports.regression_gate" in modules_reports_import
+    runner = ("logbalance.studies.runner", "logbalance.studies.exec")
+    assert [m for m in modules_reports_import if m.startswith(runner)] == []
 
 
 def test_protocol_differences_read_a_swept_column_per_group():
@@ -687,16 +705,9 @@ def test_protocol_differences_read_a_swept_column_per_group():
 # ------------------------------------------------------------------ the recoverable set: like with like
 
 
-def test_reports_do_not_import_the_study_machinery():
-    import subprocess
-    import sys
-
-    code = (
-        "import sys, logbalance.reports.report, logbalance.reports.recoverable; "
-        "print([m for m in sys.modules if m.startswith('logbalance.studies')])"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == "[]"
+def test_reports_do_not_import_the_study_machinery(modules_reports_import):
+    assert "logbalance.reports.recoverable" in modules_reports_import
+    assert [m for m in modules_reports_import if m.startswith("logbalance.studies")] == []
 
 
 def test_an_ic_sweep_is_matched_by_the_body_limits_and_mu_it_was_judged_by():

@@ -255,13 +255,25 @@ def test_results_hold_one_row_per_scenario_with_values_schedule_and_metrics(stud
 
 
 # Each parameter set of STUDY_64 holds 32 scenarios: chunks of 7 end in a chunk of 4 (a padded batch), chunks
-# of 31 in a chunk of 1 scenario; chunks of 1 (64 of them, one scenario each) take the longest.
-@pytest.mark.parametrize("chunk_size", [pytest.param(1, marks=pytest.mark.slow), 7, 31, 64])
-def test_results_are_identical_whatever_the_chunk_size(tmp_path, study_64, chunk_size):
+# of 31 in a chunk of 1 scenario; chunks of 1 (64 of them, one scenario each) take the longest. Chunks of 7
+# run on two worker processes, which must give the in-process reference's numbers (as on Dask, below);
+# the other sizes run in this process, where their batches are the same and no worker starts (each costs
+# an import of Drake and a design of the controller).
+@pytest.mark.parametrize(
+    ("chunk_size", "executor"),
+    [
+        pytest.param(1, SerialExecutor, marks=pytest.mark.slow),
+        (7, functools.partial(LocalExecutor, workers=2)),
+        (31, SerialExecutor),
+        (64, SerialExecutor),
+    ],
+    ids=["1", "7-local", "31", "64"],
+)
+def test_results_are_identical_whatever_the_chunk_size(tmp_path, study_64, chunk_size, executor):
     path, reference = study_64
     spec = load_spec(path, chunk_size=chunk_size)
-    with LocalExecutor(workers=2) as executor:
-        run_study(spec, tmp_path / "out", executor=executor, progress=False)
+    with executor() as running:
+        run_study(spec, tmp_path / "out", executor=running, progress=False)
     table = results(tmp_path / "out")
     pd.testing.assert_frame_equal(comparable(table), comparable(reference), check_exact=True)
     assert len(chunk_records(tmp_path / "out")) == len(plan_chunks(spec))
@@ -441,7 +453,9 @@ def raise_in_chunk_one(spec, chunk):
 
 
 def test_a_chunk_whose_worker_dies_twice_becomes_error_rows(tmp_path):
-    spec = load_spec(write(tmp_path, TINY.replace("runs = 4", "runs = 8")))
+    # Two chunks: chunk 0 in flight beside the dying one. The pool that chunks still pending after a
+    # break get is the next test's (four chunks there); here every pool start costs an import of Drake.
+    spec = load_spec(write(tmp_path, TINY))
     with LocalExecutor(workers=2) as executor:
         outcome = run_study(
             spec, tmp_path / "out", executor=executor, progress=False, task=crash_in_chunk_one

@@ -153,10 +153,18 @@ def test_the_registry_holds_each_kind_under_its_name_with_the_tables_only_it_rea
     from logbalance.studies import spec as spec_module
     from logbalance.studies.kinds import KIND_NAMES, KIND_TABLES, REGISTRY, study_kind
 
-    assert KIND_NAMES == ("simulation", "recoverable_set") == tuple(spec_module.KINDS)
-    assert KIND_TABLES == {"simulation": ("initial", "kicks", "record"), "recoverable_set": ("recoverable",)}
+    kinds = ("simulation", "recoverable_set", "failure_explanation", "falsification")
+    assert KIND_NAMES == kinds == tuple(spec_module.KINDS)
+    assert KIND_TABLES == {
+        "simulation": ("initial", "kicks", "record"),
+        "recoverable_set": ("recoverable",),
+        "failure_explanation": ("initial", "kicks", "record", "explanation"),
+        "falsification": ("falsification",),
+    }
     assert all(study_kind(name) is REGISTRY[name] and REGISTRY[name].name == name for name in KIND_NAMES)
     assert REGISTRY["recoverable_set"].side_tables == ("solves",) and REGISTRY["simulation"].side_tables == ()
+    assert REGISTRY["failure_explanation"].side_tables == ("recovery_solves",)
+    assert REGISTRY["falsification"].side_tables == ("trace",)
     with pytest.raises(ValueError, match="kind = 'montecarlo': must be one of simulation, recoverable_set"):
         study_kind("montecarlo")
 

@@ -52,21 +52,26 @@ from logbalance.systems.muscle_controller.muscle_filters import (
     AnkleForceFilter,
     SoftplusActivation,
 )
-from logbalance.systems.muscle_controller.muscle_hip_lqr import MuscleHipLQR, hip_lqr_gain
+from logbalance.systems.muscle_controller.muscle_hip_lqr import (
+    MuscleHipLQR,
+    co_contraction_bias,
+    hip_lqr_gain,
+)
+from logbalance.systems.muscle_controller.muscle_planner_design import muscle_inner_loop_gain
 from logbalance.systems.muscle_controller.muscle_torque_map import TorqueToActivation
 from logbalance.systems.torque_controller.case1 import Case1Planner
 from logbalance.systems.torque_controller.controller_params import ControllerParams
 from logbalance.systems.torque_controller.design_models import LqrGains, lqr_gains
-from logbalance.systems.torque_controller.foot_angle import ContactToFootAngle
+from logbalance.systems.torque_controller.foot_angle import ContactToFootAngle, FootAngleLimits
 from logbalance.systems.torque_controller.switched_controller import build_switched_controller
 
 
 def case1_design_controller(controller: ControllerParams) -> ControllerParams:
     """The controller parameters the muscle controller's Case 1 planner is designed with.
 
-    The inner-loop design closes the torque ankle PID, not the muscle ankle,
-    so the muscle controller's planner keeps the paper's pendulum model
-    whatever ``controller.case1.design`` says.
+    The torque controller's inner-loop design closes the torque ankle PID, not
+    the muscle ankle, so the muscle planner's "pendulum" design keeps the
+    paper's pendulum model whatever ``controller.case1.design`` says.
 
     Parameters
     ----------
@@ -91,7 +96,35 @@ def muscle_controller_gains(
         The muscles and the hip layer's weights.
     """
     hip = hip_lqr_gain(body, muscles.actuators, muscles.hip)
-    return [hip, lqr_gains(body, case1_design_controller(controller)).case1]
+    return [hip, case1_planner_gain(body, controller, muscles)]
+
+
+def case1_planner_gain(
+    body: BodyParams, controller: ControllerParams, muscles: MuscleControl, gains: LqrGains | None = None
+) -> np.ndarray:
+    """The muscle controller's Case 1 planner gain, by ``muscles.ankle.planner_design``.
+
+    "pendulum": the torque controller's pendulum LQR (``gains.case1`` when
+    ``gains`` were designed that way, else designed here); "inner_loop":
+    ``muscle_planner_design.muscle_inner_loop_gain``.
+
+    Parameters
+    ----------
+    body : BodyParams
+        The body.
+    controller : ControllerParams
+        The torque controller's parameters (the Case 1 weights).
+    muscles : MuscleControl
+        The muscles and their lower layers.
+    gains : LqrGains or None
+        Gains already designed for ``controller``, reused when they fit.
+    """
+    if muscles.ankle.planner_design == "inner_loop":
+        return muscle_inner_loop_gain(body, controller, muscles)
+    pendulum = case1_design_controller(controller)
+    if gains is None or pendulum != controller:
+        gains = lqr_gains(body, pendulum)
+    return gains.case1
 
 
 def build_muscle_controller(
@@ -110,9 +143,10 @@ def build_muscle_controller(
     ``controller`` supplies the control period, the Case 1 ankle planner's
     weights and theta_des limit ("case1"), or the whole switched torque
     controller ("switched"). ``gains`` defaults to lqr_gains(body, controller); the
-    Case 1 planner always uses the pendulum design (Case1Params.design = "pendulum"), so
-    gains of another design are recomputed for it. ``validity`` (the verdict's limits)
-    goes to the nested torque controller's safety filter ("switched").
+    Case 1 planner's gain is ``case1_planner_gain`` (``muscles.ankle.planner_design``).
+    ``controller.ankle_range_margin`` bounds theta_des by the ankle's range as in the
+    torque controller (FootAngleLimits). ``validity`` (the verdict's limits) goes to the
+    nested torque controller's safety filter ("switched").
 
     Parameters
     ----------
@@ -146,19 +180,22 @@ def build_muscle_controller(
         b.ExportOutput(torque.GetOutputPort("theta_des"), "theta_des")
     else:
         features = add("features", BodyFeatures(body, n))
-        hip = add("hip_lqr", MuscleHipLQR(hip_lqr_gain(body, m, muscles.hip), n))
-        hip_filter = add("hip_filter", SoftplusActivation(np.array(m.F_max[2:]), muscles.hip.sharpness, n))
-        pendulum = case1_design_controller(controller)
-        if gains is None or pendulum != controller:
-            gains = lqr_gains(body, pendulum)
-        planner = add("case1_lqr", Case1Planner(gains.case1, n))
-        nl = add(
-            "contact_to_theta",
-            ContactToFootAngle(body.r, controller.theta_des_limit, controller.literal_asin_sign, n),
+        hip = add(
+            "hip_lqr",
+            MuscleHipLQR(hip_lqr_gain(body, m, muscles.hip), n, co_contraction_bias(body, m, muscles.hip)),
         )
+        hip_filter = add("hip_filter", SoftplusActivation(np.array(m.F_max[2:]), muscles.hip.sharpness, n))
+        planner = add("case1_lqr", Case1Planner(case1_planner_gain(body, controller, muscles, gains), n))
         a = muscles.ankle
+        limit = controller.theta_des_limit if a.theta_des_limit is None else a.theta_des_limit
+        nl = add("contact_to_theta", ContactToFootAngle(body.r, limit, controller.literal_asin_sign, n))
         pid = add("ankle_pid", MuscleAnklePID(a, m.F1_max, m.F2_max, h, n))
-        ankle_filter = add("ankle_filter", AnkleForceFilter(body, m, h, a.smoothing_time, a.contact_floor, n))
+        ankle_filter = add(
+            "ankle_filter",
+            AnkleForceFilter(
+                body, m, h, a.smoothing_time, a.contact_floor, n, passive_feedforward=a.passive_feedforward
+            ),
+        )
         mux = add("activations", ActivationMux(n))
         case = add("case", ConstantVectorSource(np.ones(n)))
         c = b.Connect
@@ -167,14 +204,22 @@ def build_muscle_controller(
             c(features.GetOutputPort("features"), layer.GetInputPort("features"))
         c(hip.GetOutputPort("F_des"), hip_filter.GetInputPort("F_des"))
         c(planner.GetOutputPort("x_contact_des"), nl.GetInputPort("x_contact_des"))
-        c(nl.GetOutputPort("theta_des"), pid.GetInputPort("theta_des"))
+        theta_des = nl.GetOutputPort("theta_des")
+        if controller.ankle_range_margin is not None:
+            bound = add(
+                "ankle_range", FootAngleLimits(controller.joint_ranges, controller.ankle_range_margin, n)
+            )
+            c(theta_des, bound.GetInputPort("theta_des"))
+            c(sample.get_output_port(), bound.GetInputPort("state"))
+            theta_des = bound.GetOutputPort("theta_des")
+        c(theta_des, pid.GetInputPort("theta_des"))
         c(pid.GetOutputPort("F_ankle_des"), ankle_filter.GetInputPort("F_ankle_des"))
         c(sample.get_output_port(), ankle_filter.GetInputPort("state"))
         c(ankle_filter.GetOutputPort("activation"), mux.GetInputPort("ankle"))
         c(hip_filter.GetOutputPort("activation"), mux.GetInputPort("hip"))
         b.ExportOutput(mux.GetOutputPort("activation"), "activation")
         b.ExportOutput(case.get_output_port(), "case")
-        b.ExportOutput(nl.GetOutputPort("theta_des"), "theta_des")
+        b.ExportOutput(theta_des, "theta_des")
     diagram = b.Build()
     diagram.set_name(f"muscle_controller_{muscles.layers}")
     return diagram

@@ -15,6 +15,13 @@ With ``twin`` (a ``TwinParams``) the plant is the MultibodyPlant twin
 (``build_closed_loop(twin=...)``): ``run`` starts it with the twin's
 ``set_paper_state``, reads the final state from its ``state`` output, and the
 table gains TWIN_EVENT_COLUMNS, the monitor's measured contact events.
+
+With ``sensorimotor`` (a ``SensorimotorParams`` that changes something) the
+controller is the switched controller with the nervous system's blocks
+(``build_switched_controller(sensorimotor=...)``); ``run``'s ``noise_keys``
+give each scenario its noise streams, (the study's seed, the scenario's draw
+index), set on the blocks named in NOISE_KEYED_BLOCKS, so a scenario's noise
+does not depend on its batch or chunk.
 """
 
 from __future__ import annotations
@@ -46,7 +53,9 @@ from logbalance.systems.loop.fall_monitor import (
 )
 from logbalance.systems.loop.stabilization import StabilizationCriterion, stabilized
 from logbalance.systems.muscle_controller.muscle_controller_params import MuscleControl
+from logbalance.systems.sensorimotor.sensorimotor_params import SensorimotorParams
 from logbalance.systems.torque_controller.controller_params import ControllerParams
+from logbalance.systems.torque_controller.switched_controller import build_switched_controller
 
 INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
 
@@ -70,6 +79,9 @@ MUSCLE_COLUMNS: tuple[str, ...] = ("F1", "F2", "F3", "F4", "a1", "a2", "a3", "a4
 #: Columns of a twin run's table: the monitor's EVENT_METRICS (max slip [m], slip time [s], time
 #: without contact [s], lift-off time [s]; a time NaN where the event did not happen), prefixed "twin_".
 TWIN_EVENT_COLUMNS: tuple[str, ...] = tuple(f"twin_{name}" for name in EVENT_METRICS)
+
+#: The controller's subsystems that draw noise by key (systems.sensorimotor.noise_keyed.NoiseKeyed).
+NOISE_KEYED_BLOCKS = ("sensory_delay", "motor_delay")
 
 #: Least simulated time [s] between two calls of a run's progress sink.
 PROGRESS_PERIOD = 0.5
@@ -145,6 +157,7 @@ class BatchSimulator:
         muscles: MuscleControl = MuscleControl(),
         validity: vl.ValidityLimits = vl.ValidityLimits(),
         twin: TwinParams | None = None,
+        sensorimotor: SensorimotorParams | None = None,
     ):
         """``controller_diagram`` replaces the switched controller (e.g. the flat-ground
         baseline, or any System with a ``state`` input and a ``tau`` output); a ZeroOrderHold
@@ -155,7 +168,9 @@ class BatchSimulator:
         verdict's limits (plants.validity): the monitor judges every run by them, the
         controller's safety filter keeps them, and a run succeeds when it is stabilized
         and valid. ``twin`` (a TwinParams) runs the MultibodyPlant twin as the plant (module
-        docstring); None, the default, the reduced model."""
+        docstring); None, the default, the reduced model. ``sensorimotor`` adds delays, noise and
+        their compensation to the switched controller (module docstring); None, or parameters
+        that change nothing (``SensorimotorParams.is_identity``), add nothing."""
         if not horizon > 0:
             raise ValueError(f"horizon = {horizon!r}: must be > 0")
         if twin is not None and muscles.enabled:
@@ -163,6 +178,19 @@ class BatchSimulator:
         self.body, self.controller, self.horizon = body, controller, horizon
         self.batch_size, self.integrator, self.stabilization = batch_size, integrator, stabilization
         self.muscles, self.validity, self.twin = muscles, validity, twin
+        if sensorimotor is not None and not sensorimotor.is_identity(controller.control_period):
+            if controller_diagram is not None or muscles.enabled:
+                raise ValueError(
+                    "sensorimotor acts on the switched torque controller: it cannot be combined with "
+                    "controller_diagram or muscles.enabled"
+                )
+            controller_diagram = build_switched_controller(
+                body=body,
+                params=controller,
+                batch_size=batch_size,
+                validity=validity,
+                sensorimotor=sensorimotor,
+            )
         loop = dict(
             validity=validity,
             body=body,
@@ -193,6 +221,11 @@ class BatchSimulator:
             self._holds.append(ctrl.GetSubsystemByName("torque_controller").GetSubsystemByName("sample"))
         self.kicks = self.diagram.GetSubsystemByName("hip_kicks")
         self.equilibrium = dynamics.equilibrium(body)
+        self._noise_keyed = [
+            ctrl.GetSubsystemByName(name)
+            for name in NOISE_KEYED_BLOCKS
+            if isinstance(ctrl, Diagram) and ctrl.HasSubsystemNamed(name)
+        ]
 
     def run(
         self,
@@ -201,6 +234,7 @@ class BatchSimulator:
         *,
         record: Sequence[int] = (),
         record_period: float | None = None,
+        noise_keys: np.ndarray | None = None,
     ) -> BatchResult:
         """Simulate n <= batch_size scenarios from (n, 6) initial states with (n, K, 4) kicks.
 
@@ -220,6 +254,9 @@ class BatchSimulator:
             Rows whose trajectories to keep.
         record_period : float or None
             Their sample period [s]; None: the control period.
+        noise_keys : int array (n, 2) or None
+            Per scenario, the key (the study's seed, the scenario's draw index) of its noise
+            streams; None: the blocks' defaults, (0, row). Unused rows of a short chunk take (0, 0).
         """
         x0 = np.asarray(initial_states, dtype=float)
         n, big_n = len(x0), self.batch_size
@@ -247,6 +284,14 @@ class BatchSimulator:
             full[:n] = kick_array
             kick_array = full
         self.kicks.set_schedule(self.kicks.GetMyMutableContextFromRoot(context), kick_array)
+        if noise_keys is not None:
+            keys = np.asarray(noise_keys, dtype=np.int64)
+            if keys.shape != (n, 2) or (keys < 0).any():
+                raise ValueError(f"noise_keys must be (n, 2) = ({n}, 2) ints >= 0, not {keys.shape}")
+            padded_keys = np.zeros((big_n, 2), dtype=np.int64)
+            padded_keys[:n] = keys
+            for block in self._noise_keyed:
+                block.set_noise_keys(block.GetMyMutableContextFromRoot(context), padded_keys)
         if n < big_n:
             monitor_context = self.monitor.GetMyMutableContextFromRoot(context)
             frozen = np.zeros(big_n)

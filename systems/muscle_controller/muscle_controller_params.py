@@ -19,13 +19,16 @@ states and inputs squared.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from logbalance.plants.muscle_params import MuscleParams
-from logbalance.plants.validation import check_fields
+from logbalance.plants.validation import check_choice, check_fields
 
 #: Accepted values of ``MuscleControl.layers``.
 MUSCLE_LAYERS = ("case1", "switched")
+#: Accepted values of ``MuscleAnkleParams.planner_design``.
+PLANNER_DESIGNS = ("pendulum", "inner_loop")
 
 
 @dataclass(frozen=True)
@@ -49,16 +52,24 @@ class MuscleHipParams:
     sharpness : float
         k [1/N] of the softplus ln(1 + exp(k F)) / k of Eq. (lqr_filter), > 0;
         the paper's filter is k = 1/N (a corner about 1 N wide).
+    co_contraction : float
+        Active force c4 [N] added to F4_des, >= 0, with c3 = c4 |r4| / |r3|
+        added to F3_des (r the levers at the equilibrium), so the pair's
+        torque at the equilibrium is unchanged. 0: the paper's filter, each
+        direction of eta held by one muscle; > 0: both muscles pull about the
+        equilibrium, so both rows of K act (the hip twice as stiff about
+        eta0) until one desired force reaches zero.
     """
 
     q_eta: float = 1e4
     q_eta_dot: float = 1e2
     r_force: float = 1e-4
     sharpness: float = 1.0
+    co_contraction: float = 200.0
 
     def __post_init__(self) -> None:
         check_fields(self, "q_eta", "r_force", "sharpness")
-        check_fields(self, "q_eta_dot", bound="nonnegative")
+        check_fields(self, "q_eta_dot", "co_contraction", bound="nonnegative")
 
 
 @dataclass(frozen=True)
@@ -87,16 +98,50 @@ class MuscleAnkleParams:
         F1_des is capped so that F2^0 h2 - F1 h1 stays above it (the massless
         foot's contact force is tau1 / (l0 - r theta), so tau1 < 0 would need
         the log to pull). Same role as ``AnklePIDParams.contact_floor``.
+    passive_feedforward : bool
+        True: F_ankle_des gains the feed-forward (tau_p(q) - tau1_eq) / h1(q)
+        [N], tau_p(q) the ankle torque of the muscles at zero activation at
+        the held posture and tau1_eq the equilibrium's, so the passive
+        forces' anti-spring (tau_p falls as theta - alpha grows) is cancelled
+        and the PID alone sets the ankle's stiffness. False: the PID's force
+        alone (the paper's text).
+    planner_design : str
+        The Case 1 planner's design model (PLANNER_DESIGNS). "pendulum": the
+        torque controller's single inverted pendulum (the paper's "same LQR").
+        "inner_loop": a discrete LQR on the muscle loop's own linearization
+        with the lower layers closed (the hip LQR through its softplus, this
+        PID's proportional and derivative terms, the feed-forward, the
+        linearized asin), feeding back every feature
+        (``muscle_planner_design.muscle_inner_loop_gain``), with the weights of
+        ``Case1Params`` (q_com, q_com_dot, r_contact).
+    theta_des_limit : float or None
+        Bound on |theta_des| [rad] of the muscle planner's foot angle, in (0,
+        pi/2), or None for ``ControllerParams.theta_des_limit``. A foot tilted
+        by theta asks the contact for |F_t| / F_n >= tan|theta| even at rest,
+        so the bound keeps the static friction demand below the verdict's mu
+        with room for the dynamics (tan 0.45 = 0.48 against mu = 0.6).
     """
 
-    kp: float = 400.0
-    ki: float = 250.0
-    kd: float = 80.0
+    kp: float = 2500.0
+    ki: float = 420.0
+    kd: float = 290.0
     integral_limit: float = 0.5
     smoothing_time: float = 0.0
-    contact_floor: float | None = 5.0
+    contact_floor: float | None = 25.0
+    passive_feedforward: bool = True
+    planner_design: str = "inner_loop"
+    theta_des_limit: float | None = 0.45
 
     def __post_init__(self) -> None:
+        if not isinstance(self.passive_feedforward, bool):
+            raise TypeError(
+                f"MuscleAnkleParams.passive_feedforward = {self.passive_feedforward!r}: must be True or False"
+            )
+        check_choice(self, "planner_design", PLANNER_DESIGNS)
+        if self.theta_des_limit is not None and not 0 < self.theta_des_limit < math.pi / 2:
+            raise ValueError(
+                f"MuscleAnkleParams.theta_des_limit = {self.theta_des_limit!r}: must lie in (0, pi/2) or None"
+            )
         check_fields(self, "kp", "integral_limit")
         check_fields(self, "ki", "kd", "smoothing_time", bound="nonnegative")
         if self.contact_floor is not None:

@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from logbalance.plants import dynamics
 from logbalance.plants import muscle_geometry as mg
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.muscle_params import MuscleParams
@@ -95,6 +96,13 @@ class AnkleForceFilter(BatchedSystem):
     exp(-h / T). The output is y_k itself (no extra sample of delay); the
     discrete state (declared only for T > 0) holds y_{k-1}.
 
+    With ``passive_feedforward`` the force before the split is F_ankle_des +
+    (tau_p(q) - tau1_eq) / h1(q) [N], tau_p(q) = F2^0 h2(q) - F1^0 h1(q) the
+    ankle torque of the muscles at zero activation at the held posture q and
+    tau1_eq = tau_p at the equilibrium: the passive torque's change with the
+    posture is carried by the muscle that opposes it, so the muscles' ankle
+    torque is tau1_eq minus the PID's share, as the torque PID's is.
+
     With a contact floor tau_min [N m], F1_des is capped so that the ankle
     torque of the muscles, tau1 = (F2^0 + F2) h2 - (F1^0 + F1) h1, stays >=
     tau_min: the massless foot presses on the log with tau1 / (l0 - r theta),
@@ -109,18 +117,28 @@ class AnkleForceFilter(BatchedSystem):
         smoothing_time: float,
         contact_floor: float | None,
         batch_size: int = 1,
+        passive_feedforward: bool = False,
     ):
         super().__init__(batch_size)
         f_max = np.array(muscle.F_max[:2])
         f0 = mg.equilibrium_forces(body, muscle)
+        h_eq = np.asarray(mg.moment_arms(dynamics.equilibrium(body).q, body, muscle), dtype=float)
+        tau1_eq = f0[1] * h_eq[1] - f0[0] * h_eq[0]
         c = 1.0 if smoothing_time == 0 else 1.0 - math.exp(-period / smoothing_time)
         self.declare_input("F_ankle_des", 1)
         self.declare_input("state", 6)
         # Memory only when there is smoothing: a state nothing updates would be a spurious mode.
         self._held = self.DeclareDiscreteState(np.zeros(2 * self.batch_size)) if smoothing_time > 0 else None
 
+        def arms(context) -> np.ndarray:
+            return np.asarray(mg.moment_arms(self.read(context, "state")[:, :3], body, muscle), dtype=float)
+
         def smoothed(context) -> np.ndarray:
-            f1, f2 = split_ankle_force(self.read(context, "F_ankle_des")[:, 0])
+            force = self.read(context, "F_ankle_des")[:, 0]
+            if passive_feedforward:
+                h = arms(context)
+                force = force + (f0[1] * h[:, 1] - f0[0] * h[:, 0] - tau1_eq) / h[:, 0]
+            f1, f2 = split_ankle_force(force)
             if self._held is None:
                 return interleave(f1, f2)
             previous = context.get_discrete_state(self._held).get_value().reshape(self.batch_size, 2)
@@ -129,7 +147,7 @@ class AnkleForceFilter(BatchedSystem):
         def law(context) -> np.ndarray:
             f = smoothed(context)
             if contact_floor is not None:
-                h = np.asarray(mg.moment_arms(self.read(context, "state")[:, :3], body, muscle), dtype=float)
+                h = arms(context)
                 cap = ((f0[1] + f[:, 1]) * h[:, 1] - f0[0] * h[:, 0] - contact_floor) / h[:, 0]
                 f = interleave(np.minimum(f[:, 0], np.maximum(cap, 0.0)), f[:, 1])
             return np.minimum(f / f_max, 1.0)

@@ -12,15 +12,18 @@ angle, with the inputs scaled to the active forces F_i - F_i^0 = a_i F_i^max
 hip and ankle layers share no information (paper Sec. "Muscle controller").
 Its LQR gives
 
-    [F3_des, F4_des] = -K [eta_tilde, eta_tilde_dot]     [N]
+    [F3_des, F4_des] = [c3, c4] - K [eta_tilde, eta_tilde_dot]     [N]
 
 which Eq. (lqr_filter) (``muscle_filters.SoftplusActivation``) turns into
-a3, a4. Each muscle only pulls, so the filter keeps only the positive half
-of each desired force: each direction of eta is held by one muscle alone,
-with its own row of K. For the default body and muscles the hip stiffness is
-thus asymmetric, about 1600 N m/rad (muscle 4, the longer lever) when eta
-rises and 540 N m/rad (muscle 3) when it falls, and half of each within a
-newton or so of eta_tilde = 0, where the softplus is in its corner.
+a3, a4. Each muscle only pulls, so the filter keeps only the positive part
+of each desired force. Without co-contraction (c = 0) each direction of eta
+is held by one muscle alone, with its own row of K: for the default body and
+muscles about 1600 N m/rad of hip stiffness (muscle 4, the longer lever)
+when eta rises and 540 N m/rad (muscle 3) when it falls. The co-contraction
+bias [c3, c4] (``co_contraction_bias``, r3 c3 + r4 c4 = 0, so the
+equilibrium torque is unchanged) keeps both muscles pulling about the
+equilibrium, where both rows act together (about 2140 N m/rad), until the
+deviation drives one desired force to zero.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Linearize, LinearSystem
 
 from logbalance.plants import dynamics
+from logbalance.plants import muscle_geometry as mg
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import HumanOnLog
 from logbalance.plants.muscle_actuators import MuscleActuators
@@ -119,16 +123,44 @@ def hip_lqr_gain(
     return k
 
 
-class MuscleHipLQR(BatchedSystem):
-    """Input ``features``; output ``F_des`` = [F3_des, F4_des] [N], active forces, either sign."""
+def co_contraction_bias(
+    body: BodyParams = BodyParams(),
+    muscle: MuscleParams = MuscleParams(),
+    params: MuscleHipParams = MuscleHipParams(),
+) -> np.ndarray:
+    """[c3, c4] [N]: the active forces added to [F3_des, F4_des], torque-neutral at the equilibrium.
 
-    def __init__(self, gain: np.ndarray, batch_size: int = 1):
+    c4 = params.co_contraction and c3 = c4 |r4| / |r3|, r the levers at the
+    equilibrium (``muscle_geometry.lever_arms``), so r3 c3 + r4 c4 = 0.
+
+    Parameters
+    ----------
+    body : BodyParams
+        The body.
+    muscle : MuscleParams
+        The muscles' geometry and strengths.
+    params : MuscleHipParams
+        The co-contraction force c4.
+    """
+    r = np.asarray(mg.lever_arms(dynamics.equilibrium(body).q, body, muscle), dtype=float)
+    c4 = params.co_contraction
+    return np.array([c4 * abs(r[3]) / abs(r[2]), c4])
+
+
+class MuscleHipLQR(BatchedSystem):
+    """Input ``features``; output ``F_des`` = bias - K [eta_tilde, eta_tilde_dot] [N], active forces.
+
+    ``bias`` is [c3, c4] of ``co_contraction_bias`` (zero by default).
+    """
+
+    def __init__(self, gain: np.ndarray, batch_size: int = 1, bias: np.ndarray | None = None):
         super().__init__(batch_size)
         k = np.asarray(gain, dtype=float).reshape(2, 2)
+        c = np.zeros(2) if bias is None else np.asarray(bias, dtype=float).reshape(2)
         self.declare_input("features", len(F))
 
         def law(context):
             f = self.read(context, "features")
-            return -apply_gain(k, f[:, [F["eta_tilde"], F["eta_tilde_dot"]]])
+            return c - apply_gain(k, f[:, [F["eta_tilde"], F["eta_tilde_dot"]]])
 
         self.declare_direct_output("F_des", 2, law, ("features",))

@@ -8,8 +8,11 @@ On the measurement's own timeline (sample j = k - d_s at controller sample k):
 L is the steady-state gain of the model linearized at the equilibrium and
 held over h (Phi = expm(A h), Gamma as for a zero-order hold), every state
 measured: L = P (P + R)^-1 with P the prior covariance of the discrete Riccati
-equation for Q = Gamma diag(s_a^2) Gamma^T (the additive motor noise) and R the
-sensory noise's covariance in state coordinates (SensorimotorParams). The
+equation for Q = Gamma diag(s_a^2) Gamma^T + s_F^2 g_F g_F^T (the additive motor
+noise, and a horizontal hip force of standard deviation s_F =
+``estimator_force_std`` per period, g_F its zero-order-hold input: the pushes the
+model does not know) and R the sensory noise's covariance in state coordinates
+(SensorimotorParams). The
 prior itself uses the nonlinear model (an extended filter with a fixed gain).
 Before the first real measurement (k <= d_s) the estimate is x(0). The
 filter keeps its own buffer of the last d_s + d_m + 1 commands.
@@ -31,12 +34,35 @@ import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues
 from scipy.linalg import expm, solve_discrete_are
 
+from logbalance.plants import dynamics
 from logbalance.plants.body_params import BodyParams
 from logbalance.plants.human_on_log import linearize_at_equilibrium
 from logbalance.systems.batched import BatchedSystem, apply_gain
 from logbalance.systems.sensorimotor.sensorimotor_params import SensorimotorParams
 from logbalance.systems.sensorimotor.sensory_delay import sensor_to_state
 from logbalance.systems.sensorimotor.state_predictor import rk3_step, uniform_delays
+
+
+def hip_force_input(body: BodyParams, step: float = 1.0) -> np.ndarray:
+    """(6,) d x'/d F_x at the equilibrium: how a horizontal hip force [N] drives the state.
+
+    Central differences of ``dynamics.forward_dynamics`` (exact to rounding: q'' is affine in the
+    hip force).
+
+    Parameters
+    ----------
+    body : BodyParams
+        The model's body.
+    step : float
+        The difference step [N].
+    """
+    eq = dynamics.equilibrium(body)
+    q, v, tau = eq.state[None, :3], eq.state[None, 3:], eq.tau[None, :]
+    push = np.array([[step, 0.0]])
+    rates = dynamics.forward_dynamics(q, v, tau, push, body) - dynamics.forward_dynamics(
+        q, v, tau, -push, body
+    )
+    return np.concatenate([np.zeros(3), rates[0] / (2 * step)])
 
 
 def kalman_gain(params: SensorimotorParams, body: BodyParams, period: float) -> np.ndarray:
@@ -52,11 +78,13 @@ def kalman_gain(params: SensorimotorParams, body: BodyParams, period: float) -> 
         The control period h [s].
     """
     lin = linearize_at_equilibrium(body, output="state")
-    a, b = lin.A(), lin.B()
-    big = expm(np.block([[a, b], [np.zeros((2, 8))]]) * period)
-    phi, gamma = big[:6, :6], big[:6, 6:]
-    q = gamma @ gamma.T * params.motor_noise_additive**2 + 1e-12 * np.eye(6)
-    spread = sensor_to_state(np.diag(np.asarray(params.sensory_noise_std, float)))  # row i: sensor i's
+    a, b = lin.A(), np.column_stack([lin.B(), hip_force_input(body)])
+    big = expm(np.block([[a, b], [np.zeros((3, 9))]]) * period)
+    phi, gamma, push = big[:6, :6], big[:6, 6:8], big[:6, 8:]
+    additive, _ = params.motor_std()
+    force = params.estimator_force_std
+    q = gamma @ gamma.T * additive**2 + push @ push.T * force**2 + 1e-12 * np.eye(6)
+    spread = sensor_to_state(np.diag(params.sensory_std()))  # row i: sensor i's
     r = spread.T @ spread + 1e-12 * np.eye(6)
     p = solve_discrete_are(phi.T, np.eye(6), q, r)
     return p @ np.linalg.inv(p + r)
@@ -114,8 +142,13 @@ class KalmanEstimator(BatchedSystem):
             x = context.get_discrete_state(self._estimate).get_value().reshape(n, 6)
             if count(context) - ds <= 0:  # no measurement taken after t = 0 has arrived yet
                 return x
-            prior = rk3_step(x, sent_after(context)[:, span - 1, :], period, model)
-            return prior + apply_gain(gain, self.read(context, "measurement") - prior)
+            measured = self.read(context, "measurement")
+            with np.errstate(over="ignore", invalid="ignore"):
+                prior = rk3_step(x, sent_after(context)[:, span - 1, :], period, model)
+                out = prior + apply_gain(gain, measured - prior)
+            lost = ~np.isfinite(out).all(axis=1)  # an instance the model cannot follow (fallen)
+            out[lost] = measured[lost]
+            return out
 
         tickets = {self.xd_ticket(), self._inputs["measurement"][0].ticket(), self._inputs["tau"][0].ticket()}
         self.DeclareVectorOutputPort(

@@ -8,7 +8,11 @@ max(d) commands, filled with ``tau_eq`` (the torque held before t = 0) at
 construction; a channel with d_c = 0 passes its command through. The
 standard normals w, v (optional) are drawn at each sample from the stream
 "motor" of the instance's key (noise_streams); s_a, s_s are
-SensorimotorParams.motor_noise_additive and .motor_noise_signal.
+SensorimotorParams.motor_std() (motor_noise_additive and motor_noise_signal times noise_scale).
+With ``limits`` (the body's torque capacity) the noise cannot carry a torque
+past a bound the command itself respects: tau_c is clipped to
+[min(lower_c, u_c), max(upper_c, u_c)] (a command outside the limits, the
+safety filter's least violation, passes as it is).
 
 .. pydrake_system::
     name: MotorDelay
@@ -23,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues
 
+from logbalance.plants.human_limits import TorqueLimits
 from logbalance.systems.sensorimotor.noise_keyed import NoiseKeyed
 from logbalance.systems.sensorimotor.noise_streams import NoiseStream
 from logbalance.systems.sensorimotor.sensorimotor_params import SensorimotorParams
@@ -43,6 +48,8 @@ class MotorDelay(NoiseKeyed):
         Instances N.
     noise_keys : int array (N, 2) or None
         Default per-instance keys (seed, draw index) of the noise; None: (0, i).
+    limits : TorqueLimits or None
+        The torque capacity the noise cannot push past (module docstring); None: unbounded.
     """
 
     def __init__(
@@ -52,6 +59,7 @@ class MotorDelay(NoiseKeyed):
         tau_eq: np.ndarray,
         batch_size: int = 1,
         noise_keys=None,
+        limits: TorqueLimits | None = None,
     ):
         super().__init__(batch_size, noise_keys)
         n = self.batch_size
@@ -64,6 +72,7 @@ class MotorDelay(NoiseKeyed):
         self._draws = self.DeclareDiscreteState(np.zeros(n * 4))
         self._count = self.DeclareDiscreteState(np.zeros(1))
         stream = NoiseStream("motor", 4)
+        additive, signal = params.motor_std()
         columns = np.arange(2)
 
         def stored(context: Context) -> np.ndarray:
@@ -77,11 +86,10 @@ class MotorDelay(NoiseKeyed):
             if not params.motor_noise:
                 return tau
             w = context.get_discrete_state(self._draws).get_value().reshape(n, 4)
-            return (
-                tau
-                + params.motor_noise_additive * w[:, :2]
-                + params.motor_noise_signal * np.abs(tau) * w[:, 2:]
-            )
+            noisy = tau + additive * w[:, :2] + signal * np.abs(tau) * w[:, 2:]
+            if limits is None:
+                return noisy
+            return np.clip(noisy, np.minimum(limits.lower, tau), np.maximum(limits.upper, tau))
 
         def update(context: Context, state: DiscreteValues) -> None:
             count = context.get_discrete_state(self._count).get_value()[0]

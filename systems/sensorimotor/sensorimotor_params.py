@@ -61,6 +61,14 @@ class SensorimotorParams:
     motor_noise_signal : float
         Coefficient of the signal-dependent motor noise [1]: standard deviation
         motor_noise_signal |tau| per torque and period.
+    noise_scale : float
+        Factor [1] on every noise standard deviation (sensory_noise_std,
+        motor_noise_additive, motor_noise_signal), >= 0: the noise level a study
+        sweeps with the sources' proportions kept (``sensory_std``, ``motor_std``).
+    estimator_force_std : float
+        Standard deviation [N] of the horizontal hip force, per period, that the Kalman
+        filter's process noise allows for (the pushes its model does not know), >= 0;
+        0: the motor noise only.
     estimator : bool
         Whether a Kalman filter (KalmanEstimator) estimates the measured sample's state from the
         noisy measurements before the predictor (or the layers) read it.
@@ -68,7 +76,14 @@ class SensorimotorParams:
         Whether the controller acts on the state predicted from the delayed
         measurement by its internal model (StatePredictor), not on the measurement.
     predictor_substeps : int
-        Integration steps of the predictor's model per control period, >= 1.
+        Integration steps of the predictor's model per control period, >= 1
+        (with ``predictor_stride`` 1).
+    predictor_stride : int
+        Control periods per integration step of the predictor's model, >= 1: the
+        rollout over D periods takes ceil(D / stride) steps, each with the torques of
+        its periods averaged (1: one step per period, with ``predictor_substeps`` steps
+        each; the prediction is then the plant's trajectory to rounding). A stride
+        trades the rollout's accuracy for its cost (the cost of a period grows with D / stride).
     """
 
     sensory_delay: float | tuple[float, ...] = 0.0
@@ -79,24 +94,42 @@ class SensorimotorParams:
     motor_noise: bool = False
     motor_noise_additive: float = 0.5
     motor_noise_signal: float = 0.01
+    noise_scale: float = 1.0
+    estimator_force_std: float = 0.0
     estimator: bool = False
     predictor: bool = False
     predictor_substeps: int = 1
+    predictor_stride: int = 1
 
     def __post_init__(self) -> None:
         owner = type(self).__name__
         _per_channel(owner, "sensory_delay", self.sensory_delay, 6)
         _per_channel(owner, "motor_delay", self.motor_delay, 2)
         _per_channel(owner, "sensory_noise_std", self.sensory_noise_std, 6)
-        for name in ("sensory_noise_tau", "motor_noise_additive", "motor_noise_signal"):
+        for name in (
+            "sensory_noise_tau",
+            "motor_noise_additive",
+            "motor_noise_signal",
+            "noise_scale",
+            "estimator_force_std",
+        ):
             if check_real(owner, name, getattr(self, name)) < 0:
                 raise InputError(f"{owner}.{name} = {getattr(self, name)!r}: must be >= 0")
         for name in ("sensory_noise", "motor_noise", "estimator", "predictor"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(f"{owner}.{name} = {getattr(self, name)!r}: must be true or false")
-        steps = self.predictor_substeps
-        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
-            raise InputError(f"{owner}.predictor_substeps = {steps!r}: must be an int >= 1")
+        for name in ("predictor_substeps", "predictor_stride"):
+            steps = getattr(self, name)
+            if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+                raise InputError(f"{owner}.{name} = {steps!r}: must be an int >= 1")
+
+    def sensory_std(self) -> np.ndarray:
+        """(6,) standard deviations of the sensory noise in SENSOR_CHANNELS order, times noise_scale."""
+        return self.noise_scale * np.asarray(self.sensory_noise_std, float)
+
+    def motor_std(self) -> tuple[float, float]:
+        """(additive [N m], signal-dependent coefficient [1]) of the motor noise, times noise_scale."""
+        return self.noise_scale * self.motor_noise_additive, self.noise_scale * self.motor_noise_signal
 
     def delay_steps(self, period: float) -> tuple[np.ndarray, np.ndarray]:
         """(sensory (6,), motor (2,)) delays in whole control periods.

@@ -75,7 +75,7 @@ class SensoryDelay(NoiseKeyed):
         self._buffer = self.DeclareDiscreteState(np.zeros(n * slots * 6))
         self._colour = self.DeclareDiscreteState(np.zeros(n * 6))
         self._count = self.DeclareDiscreteState(np.zeros(1))
-        std = np.asarray(params.sensory_noise_std, float)
+        std = params.sensory_std()
         a = params.noise_coefficient(period)
         stream = NoiseStream("sensory", 6)
         columns = np.arange(6)

@@ -11,9 +11,13 @@ controller would at that sample: finite-spectrum assignment (Manitius &
 Olbrot 1979) in its sampled-data form, a Smith predictor in state space.
 
 Integration: Kutta's third-order Runge-Kutta (Drake's runge_kutta3 in fixed
-steps, the closed loop's default) with ``substeps`` steps per period, the
+steps, the closed loop's default) with ``predictor_substeps`` steps per period, the
 torque held over each period. With the plant's own integrator and no noise
-or disturbance the prediction is the plant's trajectory to rounding.
+or disturbance the prediction is the plant's trajectory to rounding. With
+``predictor_stride`` s > 1 the rollout takes one step per s periods (the last
+one shorter), its torque the mean of those periods' torques: about D / s model
+evaluations per period instead of D, with a step error of the order of (s h)^4
+over the model's time scales.
 
 .. pydrake_system::
     name: StatePredictor
@@ -114,6 +118,7 @@ class StatePredictor(BatchedSystem):
         ds, dm = uniform_delays(params, period)
         span = ds + dm
         dt = period / params.predictor_substeps
+        stride = params.predictor_stride
         self.declare_input("measurement", 6)
         self.declare_input("tau", 2)
         self.declare_input("state", 6)
@@ -131,16 +136,30 @@ class StatePredictor(BatchedSystem):
             return sent
 
         def predicted(context: Context) -> np.ndarray:
-            """x_hat after the sample at this instant."""
-            x = self.read(context, "measurement")
+            """x_hat after the sample at this instant; the measurement where the rollout overflows
+            (an instance far from any posture the model holds, such as one that has fallen)."""
+            measured = self.read(context, "measurement")
             if not span:
-                return x
+                return measured
+            with np.errstate(over="ignore", invalid="ignore"):
+                x = rollout(context, measured)
+            lost = ~np.isfinite(x).all(axis=1)
+            x[lost] = measured[lost]
+            return x
+
+        def rollout(context: Context, x: np.ndarray) -> np.ndarray:
             k = int(context.get_discrete_state(self._count).get_value()[0])
             sent = sent_after(context)
-            for j in range(max(k - ds, 0), k + dm):
-                tau = sent[:, k - j + dm - 1, :]
-                for _ in range(params.predictor_substeps):
-                    x = rk3_step(x, tau, dt, model)
+            periods = list(range(max(k - ds, 0), k + dm))
+            if stride == 1:
+                for j in periods:
+                    tau = sent[:, k - j + dm - 1, :]
+                    for _ in range(params.predictor_substeps):
+                        x = rk3_step(x, tau, dt, model)
+                return x
+            for start in range(0, len(periods), stride):
+                group = [k - j + dm - 1 for j in periods[start : start + stride]]
+                x = rk3_step(x, sent[:, group, :].mean(axis=1), len(group) * period, model)
             return x
 
         tickets = {self.xd_ticket(), self._inputs["measurement"][0].ticket(), self._inputs["tau"][0].ticket()}

@@ -17,6 +17,7 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder, InputPort, OutputPort
 
 from logbalance.plants.body_params import BodyParams
+from logbalance.plants.human_limits import TorqueLimits
 from logbalance.systems.sensorimotor.kalman_estimator import KalmanEstimator
 from logbalance.systems.sensorimotor.motor_delay import MotorDelay
 from logbalance.systems.sensorimotor.sensorimotor_params import SensorimotorParams
@@ -90,6 +91,7 @@ def add_nervous_system(
     batch_size: int,
     tau_eq: np.ndarray,
     model: BodyParams | None = None,
+    torque_limits: TorqueLimits | None = None,
 ) -> NervousSystem | None:
     """Add the blocks ``params`` asks for (sensory_delay, kalman_estimator, state_predictor,
     motor_delay); None when it asks for none.
@@ -110,6 +112,8 @@ def add_nervous_system(
         The torques [N m] held before t = 0.
     model : BodyParams or None
         The predictor's internal model of the body; None: ``body`` (a perfect model).
+    torque_limits : TorqueLimits or None
+        The torque capacity motor noise cannot push past (MotorDelay); None: unbounded.
     """
     if params is None or params.is_identity(period):
         return None
@@ -134,5 +138,7 @@ def add_nervous_system(
     _, motor_steps = params.delay_steps(period)
     motor = None
     if motor_steps.any() or params.motor_noise:
-        motor = builder.AddNamedSystem("motor_delay", MotorDelay(params, period, tau_eq, batch_size))
+        motor = builder.AddNamedSystem(
+            "motor_delay", MotorDelay(params, period, tau_eq, batch_size, limits=torque_limits)
+        )
     return NervousSystem(sensed, following, sensory, estimator, predictor, motor)

@@ -111,7 +111,9 @@ def build_switched_controller(
         return b.AddNamedSystem(name, system)
 
     sample = add("sample", ZeroOrderHold(h, 6 * n))
-    nerves = add_nervous_system(b, sensorimotor, body, h, n, np.array([tau1_eq, tau2_eq]))
+    nerves = add_nervous_system(
+        b, sensorimotor, body, h, n, np.array([tau1_eq, tau2_eq]), torque_limits=validity.torque_limits
+    )
     sensed = sample.get_output_port() if nerves is None else nerves.sensed
     features = add("features", BodyFeatures(body, n))
     supervisor = add(
