@@ -109,7 +109,10 @@ def contact_rows(
 
 
 def affine_under_force(
-    x: np.ndarray, body: BodyParams, hip_force: np.ndarray | None
+    x: np.ndarray,
+    body: BodyParams,
+    hip_force: np.ndarray | None,
+    free: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(a0, a1, a2), each (N, 3): q'' = a0 + a1 tau1 + a2 tau2 at x under the hip force [rad/s^2].
 
@@ -125,9 +128,11 @@ def affine_under_force(
         The body.
     hip_force : array (N, 2) or None
         The force on the hip [F_x, F_y] [N], world frame; None: none.
+    free : tuple or None
+        ``dynamics.affine_in_torques`` at x when the caller has it; None: computed here.
     """
     q, v = x[:, :3], x[:, 3:]
-    drift, per_tau1, per_tau2 = dynamics.affine_in_torques(q, v, body)
+    drift, per_tau1, per_tau2 = dynamics.affine_in_torques(q, v, body) if free is None else free
     if hip_force is not None:
         drift = dynamics.forward_dynamics(q, v, np.zeros((len(x), 2)), hip_force, body)
     return drift, per_tau1, per_tau2
@@ -173,14 +178,15 @@ class SafetyFilter(BatchedSystem):
 
         def program(x, command, force):
             # q'' affine in the torques at the sample: one solve serves both levels' rows.
-            affine = affine_under_force(x, body, force)
+            free = affine_under_force(x, body, None)
+            affine = free if force is None else affine_under_force(x, body, force, free)
             levels = []
             if contact.enabled:
                 rows = contact_rows(x, body, mu_c, f_min_c, affine, force)
                 if force is not None:
                     # The push may end within the period: the contact must hold without it too.
-                    free = contact_rows(x, body, mu_c, f_min_c, affine_under_force(x, body, None))
-                    rows = tuple(np.concatenate([a, b], axis=1) for a, b in zip(rows, free, strict=True))
+                    unpushed = contact_rows(x, body, mu_c, f_min_c, free)
+                    rows = tuple(np.concatenate([a, b], axis=1) for a, b in zip(rows, unpushed, strict=True))
                 levels.append(rows)
             if range_params.enabled:
                 levels.append(barrier_rows(x, body, ranges, range_params.rate, range_params.margin, affine))
